@@ -27,6 +27,8 @@ __all__ = [
     "ActuatorConfig",
     "PoseConfig",
     "TaskPointConfig",
+    "CostPreset",
+    "CostConfig",
     "TaskConfig",
     "RobotConfig",
     "unit_of",
@@ -242,11 +244,20 @@ class TaskPointConfig(StrictModel):
     end_effector: list[Finite] | None = _q("m", None, description="(x_e, y_e) of the tip")
     elbow: ElbowBranch = ElbowBranch.POSITIVE
     wheels: list[Finite] | None = _q("rad", None, description="(theta_r, theta_l); default 0 at the start, free at the goal")
+    free: bool = Field(
+        False,
+        description=(
+            "goal only: fix the end effector alone and leave the base pose and joint angles to the "
+            "optimiser (transversality conditions); base and elbow then only shape the initial guess"
+        ),
+    )
 
     @model_validator(mode="after")
     def _arm_given_once(self):
         if (self.joints is None) == (self.end_effector is None):
             raise ValueError("give exactly one of joints (rad) and end_effector (m)")
+        if self.free and self.end_effector is None:
+            raise ValueError("free = true needs end_effector (the only part of the goal that stays fixed)")
         if self.end_effector is not None and len(self.end_effector) != 2:
             raise ValueError(f"end_effector has {len(self.end_effector)} values: must be (x, y)")
         if self.wheels is not None and len(self.wheels) != 2:
@@ -254,12 +265,58 @@ class TaskPointConfig(StrictModel):
         return self
 
 
+class CostPreset(enum.Enum):
+    """Named weightings of eq. 3.1 (seed paper, eq. 4.1 and section 4.2)."""
+
+    MIN_EFFORT = "min_effort"  # R = I, Wp = Wv = 0
+    MIN_VIBRATION = "min_vibration"  # R = 0.01 I, Wp = 0, Wv = 1 on the flexural rates only
+
+
+Weight = Annotated[float, Field(allow_inf_nan=False, ge=0)]
+
+
+class CostConfig(StrictModel):
+    """J = ∫ ½‖q‖²_Wp + ½‖v‖²_Wv + ½‖u‖²_R dt (eq. 3.1), matrices as diagonals.
+
+    A preset sets all three; any of R, Wp, Wv given here replaces the preset's
+    (a single number is used for every entry, a list gives one per entry of
+    u, q or v in the model's ordering).
+    """
+
+    preset: CostPreset = CostPreset.MIN_EFFORT
+    R: Weight | list[Weight] | None = Field(None, description="effort weights, one per actuator (> 0)")
+    Wp: Weight | list[Weight] | None = Field(None, description="weights on q (X1), one per coordinate")
+    Wv: Weight | list[Weight] | None = Field(None, description="weights on v (X2), one per reduced rate")
+
+    @field_validator("R")
+    @classmethod
+    def _effort_positive(cls, value):
+        values = value if isinstance(value, list) else [value] if value is not None else []
+        for k, w in enumerate(values):
+            if w <= 0:
+                raise ValueError(f"R[{k}] = {w}: must be > 0 (the control law divides by R)")
+        return value
+
+
 class TaskConfig(StrictModel):
-    """A rest-to-rest point-to-point task."""
+    """A rest-to-rest point-to-point task and its cost."""
 
     tf: float = _q("s", gt=0, description="duration of the manoeuvre")
     start: TaskPointConfig
     goal: TaskPointConfig
+    cost: CostConfig = CostConfig()
+    epsilon: float = Field(
+        1e-4,
+        gt=0,
+        allow_inf_nan=False,
+        description="final-state accuracy: h = ½‖terminal error‖² <= epsilon (eq. 3.7, unit weights)",
+    )
+
+    @model_validator(mode="after")
+    def _start_is_a_state(self):
+        if self.start.free:
+            raise ValueError("task.start.free: only the goal can be left free")
+        return self
 
 
 class RobotConfig(StrictModel):
@@ -304,7 +361,7 @@ class RobotConfig(StrictModel):
                     )
                 if self.base.fixed and point.base is not None:
                     raise ValueError(f"task.{which}.base: not allowed with a fixed base")
-                if not self.base.fixed and point.base is None:
+                if not self.base.fixed and point.base is None and not point.free:
                     raise ValueError(f"task.{which}.base: required for a mobile base (x, y, phi_deg)")
         return self
 

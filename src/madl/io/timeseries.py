@@ -27,7 +27,7 @@ def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]
         writer.writerow([f"{name} [{unit}]" if unit else name for name, unit, _ in columns])
         data = np.column_stack([np.asarray(values, dtype=float) for _, _, values in columns])
         for row in data:
-            writer.writerow([f"{v:.12g}" for v in row])
+            writer.writerow([repr(float(v)) for v in row])  # round-trips exactly
     return path
 
 

@@ -17,7 +17,7 @@ from madl.config.schema import ElbowBranch, TaskPointConfig
 from madl.errors import ConfigError
 from madl.model.model import Model
 
-__all__ = ["TaskState", "two_link_ik", "task_states"]
+__all__ = ["TaskState", "two_link_ik", "point_state", "task_states"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,8 @@ def two_link_ik(
     return t1, t2
 
 
-def _point_q(model: Model, point: TaskPointConfig, which: str) -> TaskState:
+def point_state(model: Model, point: TaskPointConfig, which: str) -> TaskState:
+    """Rest state of one task point (``which`` is 'start' or 'goal', for messages)."""
     L = model.layout
     q = np.zeros(L.nq)
     if not L.fixed_base:
@@ -108,4 +109,4 @@ def task_states(model: Model) -> tuple[TaskState, TaskState, float]:
     cfg = model.config
     if cfg is None or cfg.task is None:
         raise ConfigError("task: this configuration has no [task] section (tf, start, goal)")
-    return _point_q(model, cfg.task.start, "start"), _point_q(model, cfg.task.goal, "goal"), cfg.task.tf
+    return point_state(model, cfg.task.start, "start"), point_state(model, cfg.task.goal, "goal"), cfg.task.tf

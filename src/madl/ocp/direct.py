@@ -1,0 +1,321 @@
+"""Direct collocation with CasADi and IPOPT.
+
+Two transcriptions (Betts, *Practical Methods for Optimal Control and
+Estimation Using Nonlinear Programming*, 2nd ed., SIAM 2010, section 4.6):
+
+* **trapezoidal** — x_{k+1} − x_k = h/2·(f_k + f_{k+1}), cost by the trapezoid
+  rule; second order, cheap; used for the coarse solve that seeds the
+  indirect method's costates.
+* **Hermite–Simpson** (separated form, default) — a midpoint state and control
+  per interval, x_m = (x_k + x_{k+1})/2 + h/8·(f_k − f_{k+1}) and
+  x_{k+1} − x_k = h/6·(f_k + 4 f_m + f_{k+1}), cost by Simpson's rule; fourth
+  order, the same order as solve_bvp's Lobatto IIIA collocation.
+
+The motor envelopes are hard path constraints at every collocation point,
+linear in (u, ω): −K1 <= u + K2·ω <= K1 (eq. 3.6). f is evaluated over all
+points in one mapped call; the NLP functions (with IPOPT's exact Hessian) can
+be generated as C and compiled once (:mod:`madl.codegen`).
+
+Costate estimate: with the defect written as x_{k+1} − x_k − (quadrature), the
+multiplier λ_k of interval k's (Simpson) defect approximates −ψ(t_{k+½}) (the
+cost is integrated, so no 1/h factor). This is what seeds the indirect solver.
+"""
+
+from __future__ import annotations
+
+import enum
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from madl.codegen import compile_source
+from madl.errors import ConvergenceError
+from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
+from madl.ocp.problem import OcpSpec
+from madl.ocp.solution import SolveStatus, Trajectory, finish
+
+__all__ = ["Scheme", "DirectOptions", "solve_direct", "initial_guess"]
+
+
+class Scheme(enum.Enum):
+    TRAPEZOIDAL = "trapezoidal"
+    HERMITE_SIMPSON = "hermite-simpson"
+
+
+@dataclass(frozen=True)
+class DirectOptions:
+    """Options of :func:`solve_direct`.
+
+    Attributes
+    ----------
+    scheme
+        Transcription.
+    intervals
+        Mesh intervals; None sizes the mesh from the highest rest frequency
+        (ω_max·h <= ``phase_per_interval``).
+    tol
+        IPOPT's tolerance.
+    compile
+        Generate and compile the NLP's C code (cached on disk).
+    """
+
+    scheme: Scheme = Scheme.HERMITE_SIMPSON
+    intervals: int | None = None
+    phase_per_interval: float = DEFAULT_PHASE_PER_INTERVAL
+    tol: float = 1e-8
+    max_iter: int = 1000
+    compile: bool = True
+    print_level: int = 0
+    replay: bool = True
+
+
+def _points(scheme: Scheme, tf: float, n: int) -> np.ndarray:
+    """Collocation times: nodes, with midpoints interleaved for Hermite–Simpson."""
+    return np.linspace(0.0, tf, (2 * n if scheme is Scheme.HERMITE_SIMPSON else n) + 1)
+
+
+def initial_guess(spec: OcpSpec, t: np.ndarray, guess: Trajectory | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """States (nx, N) and torques (nu, N) at times ``t``.
+
+    From ``guess`` (interpolated per row) or, without one, a smooth rest-to-rest
+    blend of start and goal (quintic in time; rates of the actuated coordinates
+    consistent with it; flexible coordinates and torques zero).
+    """
+    L = spec.layout
+    if guess is not None:
+        tg = guess.t * (spec.tf / guess.tf)
+        x = np.vstack([np.interp(t, tg, row) for row in guess.x])
+        u = np.vstack([np.interp(t, tg, row) for row in guess.u])
+        if x.shape[0] != L.nx:
+            raise ConvergenceError(f"guess has {x.shape[0]} states, this model has {L.nx}")
+        return x, u
+    s = t / spec.tf
+    sigma = 10 * s**3 - 15 * s**4 + 6 * s**5
+    dsigma = (30 * s**2 - 60 * s**3 + 30 * s**4) / spec.tf
+    x0, xg = spec.x0, spec.terminal.x_goal
+    x = x0[:, None] + (xg - x0)[:, None] * sigma[None, :]
+    x[L.q_flex] = 0.0
+    x[L.nq :] = 0.0
+    qa = slice(L.q_wheels.start, L.q_joints.stop)  # the coordinates matching v's actuated part
+    x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop] = (xg - x0)[qa, None] * dsigma[None, :]
+    return x, np.zeros((L.nu, t.size))
+
+
+class _Transcription:
+    """The NLP of one spec, scheme and mesh (built once, solved many times)."""
+
+    def __init__(self, spec: OcpSpec, options: DirectOptions, n: int):
+        L = spec.layout
+        self.spec, self.options, self.n = spec, options, n
+        hs = options.scheme is Scheme.HERMITE_SIMPSON
+        self.t = _points(options.scheme, spec.tf, n)
+        m = self.t.size
+        h = spec.tf / n
+        X = ca.MX.sym("X", L.nx, m)
+        U = ca.MX.sym("U", L.nu, m)
+        p = ca.MX.sym("p", 2)
+        F = spec.model.functions.f.map(m)(X, U, ca.repmat(p, 1, m))
+        xs, us = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
+        Lfun = ca.Function("L", [xs, us], [spec.running_cost_sx(xs, us)])
+        Lall = Lfun.map(m)(X, U)
+        if hs:
+            k, mid, k1 = slice(0, m - 1, 2), slice(1, m, 2), slice(2, m, 2)
+            d_mid = X[:, mid] - 0.5 * (X[:, k] + X[:, k1]) - h / 8 * (F[:, k] - F[:, k1])
+            d_simpson = X[:, k1] - X[:, k] - h / 6 * (F[:, k] + 4 * F[:, mid] + F[:, k1])
+            weights = np.zeros(m)
+            weights[0:-1:2] += h / 6
+            weights[2::2] += h / 6
+            weights[1::2] += 4 * h / 6
+            defects = [ca.vec(d_mid), ca.vec(d_simpson)]
+            self.defect_sizes = [L.nx * n, L.nx * n]
+        else:
+            d = X[:, 1:] - X[:, :-1] - h / 2 * (F[:, 1:] + F[:, :-1])
+            weights = np.full(m, h)
+            weights[[0, -1]] = h / 2
+            defects = [ca.vec(d)]
+            self.defect_sizes = [L.nx * n]
+        J = ca.dot(Lall, ca.DM(weights).T)
+        groups = [("dynamics defects", sum(self.defect_sizes))]
+        g = list(defects)
+        phi = spec.functions()["Phi"](X[:, -1])
+        g.append(phi)
+        groups.append(("terminal", phi.shape[0]))
+        self.bounded = spec.impose_bounds and spec.bounds is not None
+        if self.bounded:
+            K2 = ca.DM(spec.bounds.slope)
+            omega = X[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop, :]
+            g.append(ca.vec(U + ca.repmat(K2, 1, m) * omega))
+            groups.append(("motor bounds", L.nu * m))
+        self.groups = groups
+        self.weights = weights
+        w = ca.vertcat(ca.vec(X), ca.vec(U))
+        nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
+        ipopt = {
+            "ipopt.tol": options.tol,
+            "ipopt.max_iter": options.max_iter,
+            "ipopt.print_level": options.print_level,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.linear_solver": "mumps",
+        }
+        self.solver = ca.nlpsol("direct", "ipopt", nlp, ipopt)
+        self.compile_time_s = 0.0
+        if options.compile:
+            start = time.perf_counter()
+            with tempfile.TemporaryDirectory() as tmp:
+                cwd = os.getcwd()
+                try:
+                    os.chdir(tmp)
+                    self.solver.generate_dependencies("direct_nlp.c")
+                    source = Path("direct_nlp.c").read_bytes()
+                finally:
+                    os.chdir(cwd)
+            lib = compile_source("direct_nlp", source)
+            if lib is not None:
+                self.solver = ca.nlpsol("direct", "ipopt", str(lib), ipopt)
+            self.compile_time_s = time.perf_counter() - start
+        # bounds of w and g
+        nw = w.shape[0]
+        lbx, ubx = -np.inf * np.ones(nw), np.inf * np.ones(nw)
+        lbx[: L.nx], ubx[: L.nx] = spec.x0, spec.x0  # x at t = 0 fixed
+        lbg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
+        ubg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
+        if self.bounded:
+            K1 = np.tile(spec.bounds.stall_torque, m)
+            lbg.append(-K1)
+            ubg.append(K1)
+        self.lbx, self.ubx = lbx, ubx
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self.m = m
+
+
+def solve_direct(
+    spec: OcpSpec,
+    options: DirectOptions | None = None,
+    *,
+    guess: Trajectory | None = None,
+    raise_on_failure: bool = False,
+    _cache: dict = {},  # noqa: B006 - per-process transcription cache keyed by (spec id, options, n)
+) -> Trajectory:
+    """Solve the spec by direct collocation.
+
+    Parameters
+    ----------
+    spec
+        The problem.
+    options
+        Scheme, mesh, tolerances.
+    guess
+        An earlier trajectory to start from (any mesh; interpolated), else a
+        smooth rest-to-rest blend of start and goal.
+    raise_on_failure
+        Raise :class:`ConvergenceError` (carrying the result) instead of
+        returning a failed Trajectory.
+
+    Returns
+    -------
+    Trajectory
+        Replayed; ``status`` tells whether IPOPT converged, the constraints
+        are infeasible, or the replay missed the goal.
+    """
+    options = options or DirectOptions()
+    L = spec.layout
+    omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
+    n = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
+    key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
+           spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
+           spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,
+           options.tol, options.max_iter, options.compile, options.print_level, n)
+    tr = _cache.get(key)
+    if tr is None:
+        tr = _Transcription(spec, options, n)
+        _cache.clear()  # keep one NLP per process: they are large
+        _cache[key] = tr
+    start = time.perf_counter()
+    x_init, u_init = initial_guess(spec, tr.t, guess)
+    w0 = np.concatenate([x_init.ravel(order="F"), u_init.ravel(order="F")])
+    sol = tr.solver(x0=w0, p=spec.payload, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
+    stats = tr.solver.stats()
+    wall = time.perf_counter() - start
+    w = np.array(sol["x"]).ravel()
+    g = np.array(sol["g"]).ravel()
+    lam_g = np.array(sol["lam_g"]).ravel()
+    X = w[: L.nx * tr.m].reshape(L.nx, tr.m, order="F")
+    U = w[L.nx * tr.m :].reshape(L.nu, tr.m, order="F")
+    nd = sum(tr.defect_sizes)
+    # costate estimate from the (last) defect block's multipliers, at interval midpoints
+    lam_blk = -lam_g[nd - tr.defect_sizes[-1] : nd].reshape(L.nx, tr.n, order="F")
+    t_mid = (np.arange(tr.n) + 0.5) * spec.tf / tr.n
+    lam = np.vstack([np.interp(tr.t, t_mid, row) for row in lam_blk])
+    violations = _violations(tr, spec, g)
+    collocation = float(np.max(np.abs(g[:nd]))) if nd else 0.0
+    status_text = stats.get("return_status", "unknown")
+    converged = bool(stats.get("success", False))
+    if converged:
+        message = f"IPOPT: {status_text} in {stats.get('iter_count', 0)} iterations"
+        failed_status = SolveStatus.NOT_CONVERGED
+    else:
+        worst = "; ".join(f"{name} violated by {v:.3g}{where}" for name, v, where in violations[:3] if v > 1e-6)
+        message = f"IPOPT: {status_text}" + (f"; largest violations: {worst}" if worst else "")
+        failed_status = SolveStatus.INFEASIBLE if "nfeasible" in status_text else SolveStatus.NOT_CONVERGED
+    traj = finish(
+        spec,
+        method="direct",
+        scheme=options.scheme.value,
+        t=tr.t.copy(),
+        x=X,
+        u=U,
+        lam=lam,
+        cost=float(sol["f"]),
+        collocation_residual=collocation,
+        converged=converged,
+        status_if_failed=failed_status,
+        message=message,
+        iterations=int(stats.get("iter_count", 0)),
+        solve_time_s=wall,
+        mesh_intervals=tr.n,
+        omega_max=omega_max,
+        solver_stats={
+            "return_status": status_text,
+            "compile_time_s": tr.compile_time_s,
+            "nlp_variables": int(w.size),
+            "nlp_constraints": int(g.size),
+            "violations": [{"group": a, "value": b, "where": c} for a, b, c in violations],
+        },
+        do_replay=options.replay,
+    )
+    if raise_on_failure and not traj.success:
+        raise ConvergenceError(f"direct solve failed: {traj.message}", traj)
+    return traj
+
+
+def _violations(tr: _Transcription, spec: OcpSpec, g: np.ndarray) -> list[tuple[str, float, str]]:
+    """Largest violation per named constraint group, worst first."""
+    out = []
+    L = spec.layout
+    offset = 0
+    nd = sum(tr.defect_sizes)
+    if nd:
+        d = np.abs(g[:nd])
+        k = int(np.argmax(d))
+        out.append(("dynamics defects", float(d[k]), f" ({L.x_names[k % L.nx]})"))
+    offset = nd
+    n_term = spec.terminal.n_conditions
+    e = g[offset : offset + n_term]
+    names = spec.terminal_names()
+    for name, value in zip(names, e):
+        out.append((f"terminal {name}", float(abs(value)), ""))
+    offset += n_term
+    if tr.bounded:
+        c = g[offset:].reshape(tr.m, L.nu).T  # rows: actuators
+        excess = np.abs(c) - spec.bounds.stall_torque[:, None]
+        for i, name in enumerate(L.u_names):
+            k = int(np.argmax(excess[i]))
+            out.append((f"motor bound {name}", float(max(excess[i, k], 0.0)), f" at t = {tr.t[k]:.3f} s"))
+    out.sort(key=lambda item: -item[1])
+    return out

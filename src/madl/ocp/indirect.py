@@ -1,0 +1,355 @@
+"""The indirect method (the seed paper's): Pontryagin's minimum principle as a
+two-point boundary value problem, solved by collocation with solve_bvp.
+
+Symbols
+-------
+H = L(x, u) + λᵀ f(x, u, p)                              (eq. 3.2)
+u* = argmin_u H = −R⁻¹ Gᵀ λ,  G = ∂f/∂u (f is affine in u)  (∂H/∂u = 0, eq. 3.3)
+ẋ = f(x, u*(x, λ)),  λ̇ = −∇ₓ H*(x, λ)                    (eq. 3.3, 3.5)
+
+H is written once; λ̇ and every Jacobian come from CasADi's AD.
+
+Motor bounds. The envelope U± = −K2·ω ± K1 depends on the state, so on a
+saturated arc the costate equations must carry the bound's dependence on x.
+We use the *minimised Hamiltonian* H*(x, λ) = H(x, u(x, λ), λ) and take its
+total gradient: where u* is interior, ∂H/∂u = 0 and this is ∇ₓH; where
+u = U±(x), it is ∇ₓH + (∂H/∂u)·∂U±/∂x, which equals the mixed-constraint
+multiplier form of the necessary conditions (Hartl, Sethi & Vickson, SIAM
+Review 37, 1995, the "direct adjoining" approach). The clip is replaced by a
+smooth saturation of width s (relative to K1),
+
+    u = c + K1·σ_s((u* − c)/K1),  σ_s(z) = s·sp((z+1)/s) − s·sp((z−1)/s) − 1,
+
+sp the softplus, c = −K2·ω the envelope's centre. σ_s → clip(z, −1, 1) as
+s → 0 (error <= s·ln 2); the solve continues s over a decreasing sequence,
+each step warm-started from the last. The default ends at s = 1e-3, so a
+torque can exceed its bound by at most 0.07 % of K1.
+
+Terminal conditions Φ(x(tf)) = 0 (fixed components and, for an end-effector
+goal, tip(q) = target); transversality λ_free(tf) = (∂Φ_tip/∂x_free)ᵀ ν with
+the multipliers ν as solve_bvp's unknown parameters.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_bvp
+
+from madl.codegen import compiled
+from madl.errors import ConvergenceError
+from madl.ocp.direct import DirectOptions, Scheme, initial_guess, solve_direct
+from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
+from madl.ocp.problem import OcpSpec
+from madl.ocp.solution import SolveStatus, Trajectory, finish
+
+__all__ = ["Seed", "IndirectOptions", "solve_indirect", "HamiltonianFunctions", "hamiltonian_functions"]
+
+
+class Seed(enum.Enum):
+    """Where the first guess of states and costates comes from (when no guess is given)."""
+
+    DIRECT = "direct"  # a coarse trapezoidal direct solve; its multipliers give λ
+    STRAIGHT_LINE = "straight-line"  # a smooth start-to-goal blend with λ = 0
+
+
+@dataclass(frozen=True)
+class IndirectOptions:
+    """Options of :func:`solve_indirect`.
+
+    Attributes
+    ----------
+    tol
+        solve_bvp's relative collocation tolerance.
+    intervals
+        Initial uniform mesh; None sizes it from the highest rest frequency.
+    max_nodes
+        solve_bvp's limit on mesh nodes.
+    seed, seed_intervals
+        Default seeding (coarse direct solve on ``seed_intervals`` trapezoidal intervals).
+    saturation_widths
+        Continuation sequence of the smooth saturation's width s (relative to K1).
+    compile
+        Compile the ODE right-hand side and its Jacobian (cached on disk).
+    """
+
+    tol: float = 1e-6
+    intervals: int | None = None
+    phase_per_interval: float = DEFAULT_PHASE_PER_INTERVAL
+    max_nodes: int = 200_000
+    seed: Seed = Seed.DIRECT
+    seed_intervals: int = 20
+    saturation_widths: tuple[float, ...] = (0.1, 0.03, 0.01, 0.003, 0.001)
+    compile: bool = True
+    replay: bool = True
+    verbose: int = 0
+
+
+@dataclass
+class HamiltonianFunctions:
+    """Vectorised ODE pieces of the TPBVP; all take y = [x; λ] as columns."""
+
+    ode: ca.Function  # (y, p, s) -> [ẋ; λ̇]
+    ode_jac: ca.Function  # (y, p, s) -> ∂[ẋ; λ̇]/∂y
+    control: ca.Function  # (y, p, s) -> u
+    hamiltonian: ca.Function  # (x, u, λ, p) -> H
+    dH_du: ca.Function  # (x, u, λ, p) -> ∂H/∂u
+    dH_dx: ca.Function  # (x, u, λ, p) -> ∂H/∂x at fixed u
+    bc: ca.Function  # (ya, yb, ν) -> residual
+    bc_jac: ca.Function  # (ya, yb, ν) -> (∂/∂ya, ∂/∂yb, ∂/∂ν)
+    n_params: int
+    _maps: dict
+
+    def mapped(self, name: str, m: int) -> ca.Function:
+        key = (name, m)
+        if key not in self._maps:
+            self._maps[key] = getattr(self, name).map(m)
+        return self._maps[key]
+
+
+def _softplus(a):
+    return ca.fmax(a, 0) + ca.log1p(ca.exp(-ca.fabs(a)))
+
+
+def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True) -> HamiltonianFunctions:
+    """Build (and optionally compile) the TPBVP functions of ``spec``."""
+    key = ("hamiltonian", bounded, compile)
+    if key in spec._cache:
+        return spec._cache[key]
+    L = spec.layout
+    nx, nu = L.nx, L.nu
+    f = spec.model.functions.f
+    x, lam, u = ca.SX.sym("x", nx), ca.SX.sym("lam", nx), ca.SX.sym("u", nu)
+    p, s = ca.SX.sym("p", 2), ca.SX.sym("s")
+    H_of = spec.running_cost_sx(x, u) + ca.dot(lam, f(x, u, p))
+    G = ca.substitute(ca.jacobian(f(x, u, p), u), u, ca.DM.zeros(nu))  # f is affine in u
+    u_star = -(ca.mtimes(G.T, lam)) / ca.DM(spec.weights.R)
+    if bounded:
+        K1, K2 = ca.DM(spec.bounds.stall_torque), ca.DM(spec.bounds.slope)
+        c = -K2 * spec.omega_sx(x)
+        z = (u_star - c) / K1
+        sat = s * _softplus((z + 1) / s) - s * _softplus((z - 1) / s) - 1
+        u_law = c + K1 * sat
+    else:
+        u_law = u_star
+    H_star = ca.substitute(H_of, u, u_law)
+    xdot = ca.substitute(f(x, u, p), u, u_law)
+    lamdot = -ca.gradient(H_star, x)  # total gradient: includes the bound's dependence on x
+    y = ca.vertcat(x, lam)
+    rhs = ca.vertcat(xdot, lamdot)
+    ode = ca.Function("tpbvp_ode", [y, p, s], [rhs])
+    ode_jac = ca.Function("tpbvp_jac", [y, p, s], [ca.densify(ca.jacobian(rhs, y))])
+    control = ca.Function("tpbvp_control", [y, p, s], [u_law])
+
+    # boundary conditions
+    T = spec.terminal
+    ya, yb = ca.SX.sym("ya", 2 * nx), ca.SX.sym("yb", 2 * nx)
+    n_tip = 0 if T.tip_goal is None else 2
+    nu_sym = ca.SX.sym("nu", n_tip)
+    xb, lamb = yb[:nx], yb[nx:]
+    free = [int(i) for i in np.flatnonzero(~T.fixed)]
+    parts = [ya[:nx] - ca.DM(spec.x0), spec.terminal_error_sx(xb)]
+    if free:
+        trans = lamb[free]
+        if n_tip:
+            tip_rows = spec.model.functions.tip(xb[: L.nq])
+            trans = trans - ca.mtimes(ca.jacobian(tip_rows, xb)[:, free].T, nu_sym)
+        parts.append(trans)
+    res = ca.vertcat(*parts)
+    bc = ca.Function("tpbvp_bc", [ya, yb, nu_sym], [res])
+    bc_jac = ca.Function(
+        "tpbvp_bc_jac",
+        [ya, yb, nu_sym],
+        [ca.densify(ca.jacobian(res, ya)), ca.densify(ca.jacobian(res, yb)), ca.densify(ca.jacobian(res, nu_sym))],
+    )
+    if compile:
+        ode, ode_jac, control = compiled(ode), compiled(ode_jac), compiled(control)
+    fns = HamiltonianFunctions(
+        ode=ode,
+        ode_jac=ode_jac,
+        control=control,
+        hamiltonian=ca.Function("H", [x, u, lam, p], [H_of]),
+        dH_du=ca.Function("dH_du", [x, u, lam, p], [ca.gradient(H_of, u)]),
+        dH_dx=ca.Function("dH_dx", [x, u, lam, p], [ca.gradient(H_of, x)]),
+        bc=bc,
+        bc_jac=bc_jac,
+        n_params=n_tip,
+        _maps={},
+    )
+    spec._cache[key] = fns
+    return fns
+
+
+def _seed(spec: OcpSpec, options: IndirectOptions, guess: Trajectory | None, t: np.ndarray):
+    """States, costates and tip multipliers at times ``t``; and a note of where they came from."""
+    L = spec.layout
+    if guess is not None:
+        x, _ = initial_guess(spec, t, guess)
+        tg = guess.t * (spec.tf / guess.tf)
+        lam = np.zeros_like(x) if guess.lam is None else np.vstack([np.interp(t, tg, r) for r in guess.lam])
+        return x, lam, f"{guess.method} solution ({guess.link_model}, {guess.payload_kg:g} kg)"
+    if options.seed is Seed.STRAIGHT_LINE:
+        x, _ = initial_guess(spec, t)
+        return x, np.zeros((L.nx, t.size)), "straight line, zero costates"
+    coarse = solve_direct(
+        spec,
+        DirectOptions(scheme=Scheme.TRAPEZOIDAL, intervals=options.seed_intervals, compile=False, replay=False),
+    )
+    x, _ = initial_guess(spec, t, coarse)
+    lam = np.vstack([np.interp(t, coarse.t, r) for r in coarse.lam])
+    return x, lam, f"coarse direct solve ({options.seed_intervals} trapezoidal intervals, {coarse.status.value})"
+
+
+def _nu_guess(spec: OcpSpec, fns: HamiltonianFunctions, y_end: np.ndarray) -> np.ndarray:
+    """Least-squares tip multipliers from the guessed λ(tf) on the free components."""
+    if fns.n_params == 0:
+        return np.zeros(0)
+    L = spec.layout
+    xs = ca.SX.sym("x", L.nx)
+    dtip = ca.Function("dtip", [xs], [ca.jacobian(spec.model.functions.tip(xs[: L.nq]), xs)])
+    J = np.array(dtip(y_end[: L.nx]))
+    free = ~spec.terminal.fixed
+    return np.linalg.lstsq(J[:, free].T, y_end[L.nx :][free], rcond=None)[0]
+
+
+def _run_bvp(spec, fns, t, y, nu, s, options):
+    p = spec.payload
+    n = y.shape[0]
+    k = fns.n_params
+
+    def fun(tt, yy, pp=None):
+        m = yy.shape[1]
+        return np.array(fns.mapped("ode", m)(yy, np.tile(p[:, None], (1, m)), s))
+
+    def fun_jac(tt, yy, pp=None):
+        m = yy.shape[1]
+        J = np.array(fns.mapped("ode_jac", m)(yy, np.tile(p[:, None], (1, m)), s))
+        J = J.reshape(n, m, n).transpose(0, 2, 1)
+        if k:
+            return J, np.zeros((n, k, m))
+        return J
+
+    def bc(ya, yb, pp=None):
+        return np.array(fns.bc(ya, yb, pp if k else np.zeros(0))).ravel()
+
+    def bc_jac(ya, yb, pp=None):
+        da, db, dp = fns.bc_jac(ya, yb, pp if k else np.zeros(0))
+        if k:
+            return np.array(da), np.array(db), np.array(dp)
+        return np.array(da), np.array(db)
+
+    kwargs = dict(fun_jac=fun_jac, bc_jac=bc_jac, tol=options.tol, max_nodes=options.max_nodes, verbose=options.verbose)
+    if k:
+        return solve_bvp(fun, bc, t, y, p=nu, **kwargs)
+    return solve_bvp(fun, bc, t, y, **kwargs)
+
+
+def solve_indirect(
+    spec: OcpSpec,
+    options: IndirectOptions | None = None,
+    *,
+    guess: Trajectory | None = None,
+    raise_on_failure: bool = False,
+) -> Trajectory:
+    """Solve the spec by Pontryagin's principle and collocation (solve_bvp).
+
+    Parameters
+    ----------
+    spec
+        The problem. With ``spec.impose_bounds`` the smooth-saturation
+        continuation runs after an unbounded solve whose torques leave the
+        envelope (an unbounded optimum inside the envelope is the bounded one).
+    options
+        Tolerances, mesh, seeding, continuation.
+    guess
+        An earlier trajectory (another payload, weight or link model, or a
+        direct solution) whose states and costates start the iteration.
+    raise_on_failure
+        Raise :class:`ConvergenceError` instead of returning a failed result.
+
+    Returns
+    -------
+    Trajectory
+        With costates; replayed.
+    """
+    options = options or IndirectOptions()
+    L = spec.layout
+    start = time.perf_counter()
+    omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
+    n0 = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
+    t = np.linspace(0.0, spec.tf, n0 + 1)
+    x, lam, seed_note = _seed(spec, options, guess, t)
+    y = np.vstack([x, lam])
+    stages = []
+    fns = hamiltonian_functions(spec, bounded=False, compile=options.compile)
+    nu = _nu_guess(spec, fns, y[:, -1])
+    sol = _run_bvp(spec, fns, t, y, nu, 1.0, options)
+    stages.append(("unbounded", sol.status, sol.niter, sol.x.size))
+    s_final, bounded_used = 1.0, False
+    if sol.success and spec.impose_bounds and spec.bounds is not None:
+        u = np.array(fns.mapped("control", sol.x.size)(sol.y, np.tile(spec.payload[:, None], (1, sol.x.size)), 1.0))
+        from madl.ocp.problem import torque_ratio
+
+        omega = sol.y[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+        if float(np.max(torque_ratio(u, omega, spec.bounds))) > 1.0:
+            bounded_used = True
+            fns = hamiltonian_functions(spec, bounded=True, compile=options.compile)
+            for s in options.saturation_widths:
+                sol = _run_bvp(spec, fns, sol.x, sol.y, sol.p if fns.n_params else None, s, options)
+                stages.append((f"saturation width {s:g}", sol.status, sol.niter, sol.x.size))
+                s_final = s
+                if not sol.success:
+                    break
+    wall = time.perf_counter() - start
+    # evaluate at nodes and interval midpoints
+    tn = sol.x
+    tt = np.empty(2 * tn.size - 1)
+    tt[0::2], tt[1::2] = tn, 0.5 * (tn[:-1] + tn[1:])
+    yy = sol.sol(tt)
+    yy[:, 0::2] = sol.y
+    m = tt.size
+    u = np.array(fns.mapped("control", m)(yy, np.tile(spec.payload[:, None], (1, m)), s_final))
+    Lval = np.array(spec.functions()["L"].map(m)(yy[: L.nx], u)).ravel()
+    hk = np.diff(tn)
+    cost = float(np.sum(hk / 6 * (Lval[0:-1:2] + 4 * Lval[1::2] + Lval[2::2])))
+    collocation = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else 0.0
+    stage_text = ", ".join(f"{name}: {'ok' if st == 0 else f'status {st}'}" for name, st, _, _ in stages)
+    if sol.success:
+        message = f"solve_bvp converged on {tn.size} nodes (max rms residual {collocation:.2g}); seed: {seed_note}"
+        if bounded_used:
+            message += f"; bounds by smooth saturation down to width {s_final:g}·K1"
+    else:
+        message = f"solve_bvp did not converge: {sol.message} (max rms residual {collocation:.3g}); stages: {stage_text}; seed: {seed_note}"
+    traj = finish(
+        spec,
+        method="indirect",
+        scheme="lobatto-iiia (solve_bvp)",
+        t=tt,
+        x=yy[: L.nx],
+        u=u,
+        lam=yy[L.nx :],
+        cost=cost,
+        collocation_residual=collocation,
+        converged=bool(sol.success),
+        status_if_failed=SolveStatus.NOT_CONVERGED,
+        message=message,
+        iterations=int(sum(st[2] for st in stages)),
+        solve_time_s=wall,
+        mesh_intervals=tn.size - 1,
+        omega_max=omega_max,
+        solver_stats={
+            "stages": [{"stage": a, "status": b, "iterations": c, "nodes": d} for a, b, c, d in stages],
+            "seed": seed_note,
+            "initial_intervals": n0,
+            "tip_multipliers": None if fns.n_params == 0 else np.asarray(sol.p).tolist(),
+            "saturation_width": s_final if bounded_used else None,
+        },
+        do_replay=options.replay,
+    )
+    if raise_on_failure and not traj.success:
+        raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)
+    return traj

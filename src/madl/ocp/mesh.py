@@ -1,0 +1,71 @@
+"""Meshes that resolve the flexural vibration.
+
+The links are stiff (the paper's robot: flexural modes of the free-jointed arm
+near 190–1050 rad/s), so a collocation mesh must be fine enough to follow the
+highest of them or it aliases: the discrete problem then has a cheap optimum
+that the real robot cannot follow. We linearise the model at rest at the start
+and at the goal (the joints and wheels free, as they are under the optimiser),
+take the highest natural frequency ω_max of K·w = ω²·M·w, and choose
+
+    h <= c / ω_max,   c = 0.5 by default,
+
+c being radians of the fastest vibration per mesh interval. For the
+fourth-order Lobatto/Hermite–Simpson schemes the relative frequency error of a
+harmonic oscillator is about (ωh)^4/2880, i.e. 2e-5 at c = 0.5 (Hairer, Lubich
+& Wanner, *Geometric Numerical Integration*, on the phase error of collocation
+methods), which keeps the phase of the fastest mode within a few hundredths of
+a radian over the manoeuvre; the replay of every solution checks it anyway.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from madl.model.model import Model
+
+__all__ = ["highest_frequency", "rest_frequencies", "intervals_for"]
+
+DEFAULT_PHASE_PER_INTERVAL = 0.5
+
+
+def rest_frequencies(model: Model, q: np.ndarray, payload: np.ndarray) -> np.ndarray:
+    """Natural frequencies [rad/s] of the model linearised at rest at ``q`` (ascending).
+
+    The actuated coordinates are free (zero torque), so rigid-body modes give 0.
+    """
+    L = model.layout
+    if L.n_flex == 0:
+        return np.zeros(0)
+    x = ca.SX.sym("x", L.nx)
+    h = model.functions.bias(x, ca.DM(payload))
+    # stiffness in the coordinates matching v: q[n_base:] (wheels, joints, flex)
+    K = -ca.jacobian(h, x[L.n_base : L.nq])
+    x_rest = np.concatenate([np.asarray(q, float), np.zeros(L.nv)])
+    Kn = np.array(ca.Function("K", [x], [K])(x_rest))
+    M = model.mass_matrix(q, payload)
+    Kn = 0.5 * (Kn + Kn.T)
+    w2 = np.linalg.eigvals(np.linalg.solve(M, Kn)).real
+    return np.sqrt(np.sort(np.clip(w2, 0.0, None)))
+
+
+def highest_frequency(model: Model, states: list[np.ndarray], payload: np.ndarray) -> float:
+    """Largest rest frequency [rad/s] over the given states' configurations (0 when rigid)."""
+    L = model.layout
+    best = 0.0
+    for x in states:
+        w = rest_frequencies(model, np.asarray(x)[: L.nq], payload)
+        if w.size:
+            best = max(best, float(w[-1]))
+    return best
+
+
+def intervals_for(
+    tf: float, omega_max: float, *, phase_per_interval: float = DEFAULT_PHASE_PER_INTERVAL, minimum: int = 20
+) -> int:
+    """Number of uniform intervals on [0, tf] with ω_max·h <= ``phase_per_interval``."""
+    if omega_max <= 0:
+        return minimum
+    return max(minimum, int(math.ceil(tf * omega_max / phase_per_interval)))

@@ -1,0 +1,329 @@
+"""The optimal control problem, independent of how it is solved.
+
+Symbols (seed paper, section 3):
+
+=========  ==========================================================  ========
+symbol     meaning                                                     eq.
+=========  ==========================================================  ========
+J          ∫ L dt, L = ½‖q‖²_Wp + ½‖v‖²_Wv + ½‖u‖²_R                   3.1
+U±         ±K1 − K2·ω, ω the actuator's own speed (wheel/joint rate)   3.6
+h          ½‖Φ(x(tf))‖², Φ the terminal error; h <= ε                  3.7
+=========  ==========================================================  ========
+
+X1 and X2 of eq. 3.1 are read as q and the reduced rates v. Eq. 3.7 weights
+the terminal error with the cost's Wp, Wv, which makes h identically zero for
+minimum effort (Wp = Wv = 0); we weight it with the identity instead, over the
+components the task fixes.
+
+The terminal conditions are Φ(x(tf)) = 0 with Φ = [x_j − x_goal,j for the fixed
+components j; tip(q) − tip_goal when the goal is an end-effector position].
+Free components (the wheel angles unless given; with ``goal.free`` also the
+base pose and joint angles) are left to the optimiser.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from madl.config.schema import CostConfig, CostPreset, RobotConfig
+from madl.errors import ConfigError, InputError
+from madl.model.layout import StateLayout
+from madl.model.model import Model
+from madl.model.task import point_state, two_link_ik
+
+__all__ = ["CostWeights", "MotorBounds", "Terminal", "OcpSpec", "build_spec", "torque_ratio"]
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Diagonals of Wp (nq,), Wv (nv,) and R (nu,) in eq. 3.1."""
+
+    Wp: np.ndarray
+    Wv: np.ndarray
+    R: np.ndarray
+    preset: str = "custom"
+
+    @classmethod
+    def from_config(cls, cost: CostConfig, layout: StateLayout) -> "CostWeights":
+        """Preset weights, with any matrix given in ``cost`` replacing the preset's."""
+        if cost.preset is CostPreset.MIN_EFFORT:
+            Wp, Wv, R = np.zeros(layout.nq), np.zeros(layout.nv), np.ones(layout.nu)
+        else:  # MIN_VIBRATION: section 4.2, W_V = diag(0, 0, 1, ..., 1) on the flexural rates
+            Wp, Wv, R = np.zeros(layout.nq), np.zeros(layout.nv), np.full(layout.nu, 0.01)
+            Wv[layout.v_flex] = 1.0
+        out = {}
+        for name, default, size, what in (
+            ("Wp", Wp, layout.nq, "q"),
+            ("Wv", Wv, layout.nv, "v"),
+            ("R", R, layout.nu, "u"),
+        ):
+            given = getattr(cost, name)
+            if given is None:
+                out[name] = default
+            elif isinstance(given, list):
+                if len(given) != size:
+                    raise ConfigError(
+                        f"task.cost.{name} has {len(given)} values: must be {size} (one per entry of {what}) or one number"
+                    )
+                out[name] = np.asarray(given, dtype=float)
+            else:
+                out[name] = np.full(size, float(given))
+        return cls(out["Wp"], out["Wv"], out["R"], preset=cost.preset.value)
+
+
+@dataclass(frozen=True)
+class MotorBounds:
+    """U± = ±K1 − K2·ω per actuator (eq. 3.6), in the order of u."""
+
+    stall_torque: np.ndarray  # K1 [N·m]
+    slope: np.ndarray  # K2 [N·m·s/rad]
+
+    def centre(self, omega: np.ndarray) -> np.ndarray:
+        """−K2·ω, the middle of the envelope; omega (nu,) or (nu, N)."""
+        return -self.slope.reshape(-1, *([1] * (np.ndim(omega) - 1))) * omega
+
+    def lower(self, omega: np.ndarray) -> np.ndarray:
+        return self.centre(omega) - self.stall_torque.reshape(-1, *([1] * (np.ndim(omega) - 1)))
+
+    def upper(self, omega: np.ndarray) -> np.ndarray:
+        return self.centre(omega) + self.stall_torque.reshape(-1, *([1] * (np.ndim(omega) - 1)))
+
+
+def torque_ratio(u: np.ndarray, omega: np.ndarray, bounds: MotorBounds) -> np.ndarray:
+    """|u + K2·ω| / K1: 0 at the envelope's middle, 1 on either bound, > 1 outside.
+
+    At ω = 0 it is |τ|/K1; in general it is the fraction of the half-width of
+    the speed-dependent envelope that the torque uses.
+    """
+    shape = (-1, *([1] * (np.ndim(u) - 1)))
+    return np.abs(u - bounds.centre(omega)) / bounds.stall_torque.reshape(shape)
+
+
+@dataclass(frozen=True)
+class Terminal:
+    """Terminal conditions Φ(x(tf)) = 0.
+
+    Attributes
+    ----------
+    x_goal : (nx,)
+        Target state (its free components are only a guess).
+    fixed : (nx,) bool
+        Components of x fixed at tf.
+    tip_goal : (2,) or None
+        End-effector target [m] when the goal is an end-effector position.
+    """
+
+    x_goal: np.ndarray
+    fixed: np.ndarray
+    tip_goal: np.ndarray | None = None
+
+    @property
+    def n_conditions(self) -> int:
+        return int(self.fixed.sum()) + (0 if self.tip_goal is None else 2)
+
+
+@dataclass(frozen=True)
+class OcpSpec:
+    """A point-to-point optimal control problem (what, not how).
+
+    Attributes
+    ----------
+    model
+        The robot model.
+    x0 : (nx,)
+        Initial state (rest).
+    terminal
+        Terminal conditions.
+    tf
+        Horizon [s].
+    weights
+        Cost weights (eq. 3.1).
+    bounds
+        Motor envelopes (eq. 3.6), or None when the config has no actuators.
+    impose_bounds
+        Whether the solvers enforce the envelopes (else they only report them).
+    payload : (2,)
+        [m_p, J_p] [kg, kg·m²].
+    epsilon
+        Terminal accuracy: h <= epsilon (eq. 3.7).
+    """
+
+    model: Model
+    x0: np.ndarray
+    terminal: Terminal
+    tf: float
+    weights: CostWeights
+    bounds: MotorBounds | None
+    impose_bounds: bool
+    payload: np.ndarray
+    epsilon: float = 1e-4
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def layout(self) -> StateLayout:
+        return self.model.layout
+
+    def with_payload(self, payload_mass: float, payload_inertia: float | None = None) -> "OcpSpec":
+        """The same problem with another payload."""
+        return replace(self, payload=self.model.payload_vector(payload_mass, payload_inertia), _cache={})
+
+    def with_bounds(self, impose: bool) -> "OcpSpec":
+        if impose and self.bounds is None:
+            raise ConfigError("actuators: imposing motor bounds needs an [actuators] section (stall_torque, slope)")
+        return replace(self, impose_bounds=impose, _cache={})
+
+    # ----------------------------------------------------------- symbolic
+    def running_cost_sx(self, x: ca.SX, u: ca.SX) -> ca.SX:
+        """L(x, u) of eq. 3.1 (symbolic)."""
+        L, w = self.layout, self.weights
+        q, v = x[: L.nq], x[L.nq :]
+        return 0.5 * (
+            ca.dot(ca.DM(w.Wp) * q, q) + ca.dot(ca.DM(w.Wv) * v, v) + ca.dot(ca.DM(w.R) * u, u)
+        )
+
+    def omega_sx(self, x: ca.SX) -> ca.SX:
+        L = self.layout
+        return x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+
+    def terminal_error_sx(self, x: ca.SX) -> ca.SX:
+        """Φ(x) (symbolic), zero at the goal."""
+        T = self.terminal
+        idx = np.flatnonzero(T.fixed)
+        parts = [x[[int(i) for i in idx]] - ca.DM(T.x_goal[idx])]
+        if T.tip_goal is not None:
+            parts.append(self.model.functions.tip(x[: self.layout.nq]) - ca.DM(T.tip_goal))
+        return ca.vertcat(*parts)
+
+    def terminal_names(self) -> list[str]:
+        names = [self.layout.x_names[i] for i in np.flatnonzero(self.terminal.fixed)]
+        if self.terminal.tip_goal is not None:
+            names += ["tip_x", "tip_y"]
+        return names
+
+    def functions(self) -> dict[str, ca.Function]:
+        """Cached CasADi Functions: L(x,u), Phi(x), dPhi/dx."""
+        if "L" not in self._cache:
+            L = self.layout
+            x, u = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
+            phi = self.terminal_error_sx(x)
+            self._cache["L"] = ca.Function("running_cost", [x, u], [self.running_cost_sx(x, u)])
+            self._cache["Phi"] = ca.Function("terminal_error", [x], [phi])
+            self._cache["dPhi"] = ca.Function("terminal_jacobian", [x], [ca.jacobian(phi, x)])
+        return self._cache
+
+    # ------------------------------------------------------------ numeric
+    def terminal_error(self, x_final: np.ndarray) -> np.ndarray:
+        """Φ(x_final) (n_conditions,)."""
+        return np.array(self.functions()["Phi"](np.asarray(x_final, dtype=float))).ravel()
+
+    def accuracy(self, x_final: np.ndarray) -> float:
+        """h = ½‖Φ(x_final)‖² (eq. 3.7 with unit weights)."""
+        e = self.terminal_error(x_final)
+        return 0.5 * float(e @ e)
+
+    def running_cost(self, x: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        """Integrand split into its terms (effort, position, rate), each (N,)."""
+        L, w = self.layout, self.weights
+        q, v = x[: L.nq], x[L.nq :]
+        return {
+            "effort": 0.5 * np.einsum("i,in->n", w.R, u * u),
+            "position": 0.5 * np.einsum("i,in->n", w.Wp, q * q),
+            "rate": 0.5 * np.einsum("i,in->n", w.Wv, v * v),
+        }
+
+
+def _goal_guess_free(model: Model, cfg: RobotConfig, x_start: np.ndarray) -> np.ndarray:
+    """A guess of the final state for a free goal: the start's base shifted with the tip."""
+    L = model.layout
+    goal = cfg.task.goal
+    q = x_start[: L.nq].copy()
+    q[L.q_flex] = 0.0
+    tip_start = model.tip(x_start[: L.nq])
+    target = np.asarray(goal.end_effector, dtype=float)
+    lengths = tuple(link.length for link in model.params.links)
+    if L.fixed_base:
+        root, heading = (0.0, 0.0), 0.0
+    elif goal.base is not None:
+        q[0], q[1], q[2] = goal.base.x, goal.base.y, goal.base.heading
+        root, heading = (goal.base.x, goal.base.y), goal.base.heading
+    else:
+        q[0:2] += target - tip_start
+        root, heading = (q[0], q[1]), q[2]
+    q[L.q_joints] = two_link_ik(tuple(target), root, heading, lengths, goal.elbow, "task.goal.end_effector")
+    return np.concatenate([q, np.zeros(L.nv)])
+
+
+def build_spec(
+    model: Model,
+    *,
+    payload_mass: float | None = None,
+    impose_bounds: bool = True,
+    config: RobotConfig | None = None,
+) -> OcpSpec:
+    """The optimal control problem of the model's configured task.
+
+    Parameters
+    ----------
+    model
+        Built from a config with a [task] section.
+    payload_mass
+        [kg]; the configured payload when None.
+    impose_bounds
+        Enforce the motor envelopes (needs [actuators]).
+    config
+        Overrides ``model.config``.
+    """
+    cfg = config if config is not None else model.config
+    if cfg is None or cfg.task is None:
+        raise ConfigError("task: this configuration has no [task] section (tf, start, goal)")
+    L = model.layout
+    goal_cfg = cfg.task.goal
+    x0 = point_state(model, cfg.task.start, "start").x(L.nv)
+    if goal_cfg.free:
+        x_goal = _goal_guess_free(model, cfg, x0)
+        fixed = np.zeros(L.nx, dtype=bool)
+        fixed[L.q_flex] = True
+        fixed[L.nq :] = True
+        if goal_cfg.wheels is not None:
+            x_goal[L.q_wheels] = goal_cfg.wheels
+            fixed[L.q_wheels] = True
+        terminal = Terminal(x_goal=x_goal, fixed=fixed, tip_goal=np.asarray(goal_cfg.end_effector, dtype=float))
+    else:
+        goal = point_state(model, goal_cfg, "goal")
+        x_goal = goal.x(L.nv)
+        fixed = np.ones(L.nx, dtype=bool)
+        if not goal.wheels_given and not L.fixed_base:
+            fixed[L.q_wheels] = False
+            x_goal[L.q_wheels] = _wheel_guess(model, x0, x_goal)  # free: only a guess
+        terminal = Terminal(x_goal=x_goal, fixed=fixed)
+    bounds = None
+    if cfg.actuators is not None:
+        bounds = MotorBounds(np.asarray(cfg.actuators.stall_torque, float), np.asarray(cfg.actuators.slopes, float))
+    if impose_bounds and bounds is None:
+        impose_bounds = False
+    spec = OcpSpec(
+        model=model,
+        x0=x0,
+        terminal=terminal,
+        tf=float(cfg.task.tf),
+        weights=CostWeights.from_config(cfg.task.cost, L),
+        bounds=bounds,
+        impose_bounds=impose_bounds,
+        payload=model.payload_vector(payload_mass),
+        epsilon=float(cfg.task.epsilon),
+    )
+    if not np.all(np.isfinite(spec.x0)) or not np.all(np.isfinite(spec.terminal.x_goal)):
+        raise InputError("task: start or goal state is not finite")
+    return spec
+
+
+def _wheel_guess(model: Model, x0: np.ndarray, x_goal: np.ndarray) -> np.ndarray:
+    """Wheel angles after driving straight then turning (only a guess for free wheels)."""
+    p = model.params.base
+    dist = float(np.hypot(x_goal[0] - x0[0], x_goal[1] - x0[1]))
+    dphi = float(x_goal[2] - x0[2])
+    r, b = p.wheel_radius, p.half_track
+    return x0[3:5] + np.array([dist + b * dphi, dist - b * dphi]) / r
