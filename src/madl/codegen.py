@@ -14,6 +14,7 @@ when no C compiler was found (the uncompiled Function is used then). Set
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -24,10 +25,11 @@ import time
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from madl.errors import MadlError
 
-__all__ = ["compiled", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
+__all__ = ["compiled", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
 
 FLAGS = ("-O1", "-fPIC", "-shared")
 
@@ -104,6 +106,84 @@ def compile_source(name: str, source: bytes) -> Path | None:
     return target
 
 
+def _source(fn: ca.Function) -> bytes:
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+        cg.add(fn)
+        cg.generate(str(Path(tmp)) + os.sep)
+        return (Path(tmp) / f"{fn.name()}.c").read_bytes()
+
+
+class NativeFunction:
+    """A compiled CasADi Function called through ctypes with NumPy buffers.
+
+    For many calls on single points (an ODE right-hand side inside solve_ivp),
+    where CasADi's Python call costs tens of microseconds: this one costs a few.
+    Inputs are dense vectors/matrices; outputs are returned as new dense arrays
+    of the Function's output shapes.
+    """
+
+    def __init__(self, fn: ca.Function, library: Path):
+        self.name = fn.name()
+        self._lib = ctypes.CDLL(str(library))
+        self._fn = getattr(self._lib, self.name)
+        self._fn.restype = ctypes.c_int
+        int_t = {4: ctypes.c_int32, 8: ctypes.c_int64}[self._lib[f"{self.name}_casadi_int_size"]()]
+        sizes = [int_t() for _ in range(4)]
+        work = getattr(self._lib, f"{self.name}_work")
+        if work(*[ctypes.byref(v) for v in sizes]) != 0:
+            raise MadlError(f"{self.name}: could not query the compiled function's work sizes")
+        n_arg, n_res, n_iw, n_w = (int(v.value) for v in sizes)
+        self._arg = (ctypes.c_void_p * max(n_arg, 1))()
+        self._res = (ctypes.c_void_p * max(n_res, 1))()
+        self._iw = np.zeros(max(n_iw, 1), dtype=np.int64 if int_t is ctypes.c_int64 else np.int32)
+        self._w = np.zeros(max(n_w, 1))
+        self._in_shapes = [fn.size_in(i) for i in range(fn.n_in())]
+        self._out_shapes = [fn.size_out(i) for i in range(fn.n_out())]
+        self._keep = []
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        if len(inputs) != len(self._in_shapes):
+            raise MadlError(f"{self.name}: {len(inputs)} inputs given, {len(self._in_shapes)} expected")
+        self._keep = [np.asfortranarray(a, dtype=float) for a in inputs]
+        for i, a in enumerate(self._keep):
+            if a.size != self._in_shapes[i][0] * self._in_shapes[i][1]:
+                raise MadlError(f"{self.name}: input {i} has {a.size} entries, expected shape {self._in_shapes[i]}")
+            self._arg[i] = a.ctypes.data
+        outs = [np.zeros(shape, order="F") for shape in self._out_shapes]
+        for j, o in enumerate(outs):
+            self._res[j] = o.ctypes.data
+        rc = self._fn(self._arg, self._res, self._iw.ctypes.data_as(ctypes.c_void_p), self._w.ctypes.data_as(ctypes.c_void_p), 0)
+        if rc != 0:
+            raise MadlError(f"{self.name}: the compiled function returned error code {rc}")
+        return outs
+
+
+def _dense_outputs(fn: ca.Function) -> ca.Function:
+    """The same Function with every output densified (so C buffers are plain arrays)."""
+    args = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+    outs = fn.call(args)
+    return ca.Function(fn.name(), args, [ca.densify(o) for o in outs], fn.name_in(), fn.name_out())
+
+
+def native(fn: ca.Function):
+    """``fn`` compiled and wrapped for cheap single-point calls.
+
+    Returns a callable taking NumPy arrays and returning a list of dense
+    arrays; without a compiler, a wrapper of the uncompiled Function with the
+    same interface (and the user told once).
+    """
+    if compiler_available() is None:
+        _no_compiler()
+        return lambda *a: [np.array(o) for o in (lambda r: r if isinstance(r, (list, tuple)) else [r])(fn(*a))]
+    dense = _dense_outputs(fn)
+    source = _source(dense)
+    memo = "native:" + hashlib.sha256(source).hexdigest()
+    if memo not in _loaded:
+        _loaded[memo] = NativeFunction(dense, compile_source(dense.name(), source))
+    return _loaded[memo]
+
+
 def compiled(fn: ca.Function) -> ca.Function:
     """``fn`` as a compiled external Function (or ``fn`` itself when no compiler exists).
 
@@ -121,11 +201,7 @@ def compiled(fn: ca.Function) -> ca.Function:
         _no_compiler()
         return fn
     name = fn.name()
-    with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        cg.add(fn)
-        cg.generate(str(Path(tmp)) + os.sep)
-        source = (Path(tmp) / f"{name}.c").read_bytes()
+    source = _source(fn)
     memo = hashlib.sha256(source).hexdigest()
     if memo in _loaded:
         return _loaded[memo]

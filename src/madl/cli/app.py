@@ -303,6 +303,111 @@ def _print_summary(summary: dict) -> None:
     out.print(table)
 
 
+METHOD_HELP = "indirect (Pontryagin + solve_bvp, the paper's method) or direct (Hermite–Simpson + IPOPT)"
+
+
+def _solver_options(method: str, intervals: Optional[int], compile_: bool):
+    from madl.ocp.direct import DirectOptions
+    from madl.ocp.indirect import IndirectOptions
+
+    if method == "indirect":
+        return IndirectOptions(intervals=intervals, compile=compile_)
+    if method == "direct":
+        return DirectOptions(intervals=intervals, compile=compile_)
+    raise typer.BadParameter(f"{method!r}: must be indirect or direct", param_hint="--method")
+
+
+def _solve(spec, method: str, options, guess=None):
+    from madl.ocp.direct import solve_direct
+    from madl.ocp.indirect import solve_indirect
+
+    return (solve_indirect if method == "indirect" else solve_direct)(spec, options, guess=guess)
+
+
+def _trajectory_table(summary: dict, title: str) -> Table:
+    table = Table("quantity", "value", title=title)
+    rows = [
+        ("status", summary["status"]),
+        ("method", f"{summary['method']} ({summary['scheme']})"),
+        ("link model", summary["link_model"]),
+        ("payload", f"{summary['payload_kg']:g} kg"),
+        ("cost J", f"{summary['cost']:.6g}"),
+        ("terminal residual", f"{summary['terminal_residual']:.3g}"),
+        ("replay h (≤ ε)", "—" if summary["replay_h"] is None else f"{summary['replay_h']:.3g} (ε = {summary['epsilon']:g})"),
+        ("max torque ratio", "—" if summary["max_torque_ratio"] is None else
+         f"{summary['max_torque_ratio']:.4f} ({summary['binding_actuator']} at {summary['binding_time_s']:.3f} s)"),
+        ("bounds imposed", str(summary["bounds_imposed"])),
+        ("mesh", f"{summary['mesh_intervals']} intervals (ω_max = {summary['omega_max_rad_s']:.4g} rad/s)"),
+        ("solve time", f"{summary['solve_time_s']:.3g} s"),
+    ]
+    for key, value in rows:
+        table.add_row(key, value)
+    return table
+
+
+def _save_figures(model, traj, out_dir: Path, title: str) -> list[str]:
+    import matplotlib.pyplot as plt
+
+    from madl.plots.trajectory import trajectory_figures
+
+    names = []
+    for stem, fig in trajectory_figures(model, traj, title=title).items():
+        fig.savefig(out_dir / f"{stem}.png", dpi=120)
+        plt.close(fig)
+        names.append(f"{stem}.png")
+    return names
+
+
+@app.command()
+def solve(
+    config: str = typer.Argument(..., help="config file or bundled example name"),
+    method: str = typer.Option("indirect", "--method", help=METHOD_HELP),
+    link_model: Optional[str] = typer.Option(None, "--link-model", help=LINK_MODEL_HELP),
+    payload: Optional[float] = typer.Option(None, "--payload", help="payload mass [kg] (default: the config's)"),
+    bounds: bool = typer.Option(True, "--bounds/--no-bounds", help="enforce the motor envelopes (eq. 3.6) or only report them"),
+    intervals: Optional[int] = typer.Option(None, "--intervals", help="mesh intervals (default: from the highest modal frequency)"),
+    compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, trajectory.csv and figures"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
+) -> None:
+    """Optimal point-to-point motion of the config's task (eq. 3.1 cost, eq. 3.6 bounds).
+
+    Every solution is replayed through the forward simulation; a solve that did
+    not converge, or whose replay misses the goal by more than epsilon, prints
+    why and exits 1.
+
+    Example: madl solve paper-case1 --link-model rigid --out results/case1-rigid
+    """
+    from madl.ocp.problem import build_spec
+
+    if method not in ("indirect", "direct"):
+        err.print(f"[bold red]error:[/] --method {method!r}: must be indirect or direct")
+        raise typer.Exit(code=2)
+    try:
+        model = _build(config, link_model)
+        spec = build_spec(model, payload_mass=payload, impose_bounds=bounds)
+        options = _solver_options(method, intervals, compile_)
+        with err.status(f"solving ({method}, {model.link_model.value}, {spec.payload[0]:g} kg) …"):
+            traj = _solve(spec, method, options)
+    except MadlError as exc:
+        _fail(exc)
+    summary = traj.summary()
+    summary["config"] = model.config.name if model.config else config
+    if out_dir is not None:
+        from madl.ocp.solution import save_trajectory
+
+        save_trajectory(traj, out_dir, extra={"config": model.config.name if model.config else config})
+        summary["figures"] = _save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})")
+        summary["out_dir"] = str(out_dir)
+    if as_json:
+        print(json.dumps(summary, indent=2))
+    else:
+        out.print(_trajectory_table(summary, f"{summary['config']}: optimal trajectory"))
+    if not traj.success:
+        err.print(f"[bold red]error:[/] {traj.message}", markup=True, highlight=False)
+        raise typer.Exit(code=1)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

@@ -175,10 +175,13 @@ class Model:
 
     def constraint_residual(self, q, qdot) -> np.ndarray:
         """A(q)·qdot [m/s], shape (3,) or (3, N): zero when the wheels roll without slip."""
-        qs, _ = _as_columns("q", q, self.layout.nq)
-        qds, _ = _as_columns("qdot", qdot, self.layout.nq)
-        out = np.stack([self.constraint_matrix(qs[:, k]) @ qds[:, k] for k in range(qs.shape[1])], axis=1)
-        return out[:, 0] if np.ndim(q) == 1 else out
+        if "constraint_rate" not in self._maps:
+            qs_, qd_ = ca.SX.sym("q", self.layout.nq), ca.SX.sym("qd", self.layout.nq)
+            self._maps["constraint_rate"] = ca.Function(
+                "constraint_rate", [qs_, qd_], [ca.mtimes(self.functions.A(qs_), qd_)]
+            )
+        L = self.layout
+        return self._eval(self._maps["constraint_rate"], [("q", q, L.nq), ("qdot", qdot, L.nq)], None)[0]
 
     def body_points(self, q) -> np.ndarray:
         """World positions of the labelled body points [m], shape (2, n_points) or (2, n_points, N)."""

@@ -288,10 +288,27 @@ def solve_direct(
             "violations": [{"group": a, "value": b, "where": c} for a, b, c in violations],
         },
         do_replay=options.replay,
+        compile=options.compile,
+        replay_torques=_dense_control(options.scheme, tr.t, U),
     )
     if raise_on_failure and not traj.success:
         raise ConvergenceError(f"direct solve failed: {traj.message}", traj)
     return traj
+
+
+def _dense_control(scheme: Scheme, t: np.ndarray, U: np.ndarray, per_interval: int = 8):
+    """The transcription's own control between points: quadratic through u_k, u_m, u_k+1
+    for Hermite–Simpson (Betts 2010, section 4.6.6), linear for trapezoidal."""
+    if scheme is Scheme.TRAPEZOIDAL:
+        return t, U
+    n = (t.size - 1) // 2
+    s = np.linspace(0.0, 1.0, per_interval + 1)[:-1]
+    uk, um, uk1 = U[:, 0:-1:2], U[:, 1::2], U[:, 2::2]
+    l0, lm, l1 = 2 * (s - 0.5) * (s - 1), -4 * s * (s - 1), 2 * s * (s - 0.5)  # Lagrange basis on 0, ½, 1
+    dense = uk[:, :, None] * l0 + um[:, :, None] * lm + uk1[:, :, None] * l1
+    td = (t[0:-1:2][:, None] + (t[2::2] - t[0:-1:2])[:, None] * s[None, :]).ravel()
+    ud = dense.reshape(U.shape[0], n * per_interval)
+    return np.append(td, t[-1]), np.hstack([ud, U[:, -1:]])
 
 
 def _violations(tr: _Transcription, spec: OcpSpec, g: np.ndarray) -> list[tuple[str, float, str]]:

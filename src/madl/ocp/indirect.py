@@ -316,6 +316,8 @@ def solve_indirect(
     Lval = np.array(spec.functions()["L"].map(m)(yy[: L.nx], u)).ravel()
     hk = np.diff(tn)
     cost = float(np.sum(hk / 6 * (Lval[0:-1:2] + 4 * Lval[1::2] + Lval[2::2])))
+    td = np.append((tn[:-1, None] + np.diff(tn)[:, None] * np.linspace(0, 1, 5)[None, :-1]).ravel(), tn[-1])
+    ud = np.array(fns.mapped("control", td.size)(sol.sol(td), np.tile(spec.payload[:, None], (1, td.size)), s_final))
     collocation = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else 0.0
     stage_text = ", ".join(f"{name}: {'ok' if st == 0 else f'status {st}'}" for name, st, _, _ in stages)
     if sol.success:
@@ -349,6 +351,8 @@ def solve_indirect(
             "saturation_width": s_final if bounded_used else None,
         },
         do_replay=options.replay,
+        compile=options.compile,
+        replay_torques=(td, ud),
     )
     if raise_on_failure and not traj.success:
         raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)

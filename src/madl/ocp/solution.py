@@ -18,6 +18,8 @@ import numpy as np
 from madl.errors import InputError
 from madl.io.timeseries import read_table, write_timeseries
 
+REPLAY_RTOL, REPLAY_ATOL = 1e-8, 1e-9  # far below what epsilon = 1e-4 on h resolves
+
 __all__ = ["SolveStatus", "Replay", "Trajectory", "replay", "finish", "save_trajectory", "load_trajectory"]
 
 
@@ -157,12 +159,20 @@ class Trajectory:
         }
 
 
-def replay(spec, t: np.ndarray, u: np.ndarray, x: np.ndarray | None = None) -> Replay:
-    """Simulate the torques (linear interpolation of ``u`` on ``t``) from spec.x0 with LSODA."""
+def replay(
+    spec, t: np.ndarray, u: np.ndarray, x: np.ndarray | None = None, t_eval: np.ndarray | None = None,
+    compile: bool = True,
+) -> Replay:
+    """Simulate the torques (linear interpolation of ``u`` on ``t``) from spec.x0 with LSODA.
+
+    ``x`` (on ``t_eval``, default ``t``) is the solver's state, for the deviation measure.
+    """
     from madl.sim.simulate import TorqueTable, simulate
 
     start = time.perf_counter()
-    sim = simulate(spec.model, spec.x0, TorqueTable(t, u), float(t[-1]), payload=spec.payload, t_eval=t, rtol=1e-9, atol=1e-10)
+    t_eval = t if t_eval is None else t_eval
+    sim = simulate(spec.model, spec.x0, TorqueTable(t, u), float(t[-1]), payload=spec.payload, t_eval=t_eval,
+                   rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile)
     if not sim.success:
         err = np.full(spec.terminal.n_conditions, np.inf)
         return Replay(h=float("inf"), terminal_error=err, max_state_deviation=float("inf"), time_s=time.perf_counter() - start, x_final=sim.x[:, -1])
@@ -203,8 +213,14 @@ def finish(
     omega_max: float,
     solver_stats: dict | None = None,
     do_replay: bool = True,
+    replay_torques: tuple[np.ndarray, np.ndarray] | None = None,
+    compile: bool = True,
 ) -> Trajectory:
-    """Assemble a Trajectory, replay it and decide its status."""
+    """Assemble a Trajectory, replay it and decide its status.
+
+    ``replay_torques`` = (t, u) is a denser sampling of the solver's own control
+    representation (linearly interpolated by the replay); default (t, u).
+    """
     for name, arr in (("x", x), ("u", u)):
         if not np.all(np.isfinite(arr)):
             converged, status_if_failed = False, SolveStatus.NOT_CONVERGED
@@ -214,7 +230,10 @@ def finish(
     terms = {k: float(np.trapezoid(v, t)) for k, v in terms_t.items()}
     e = spec.terminal_error(x[:, -1])
     lower, upper, ratio, rmax, actuator, t_bind = _binding(spec, t, x, u)
-    rep = replay(spec, t, u, x) if (do_replay and converged) else None
+    rep = None
+    if do_replay and converged:
+        tr, ur = replay_torques if replay_torques is not None else (t, u)
+        rep = replay(spec, tr, ur, x, t_eval=t, compile=compile)
     status = SolveStatus.SUCCESS
     if not converged:
         status = status_if_failed

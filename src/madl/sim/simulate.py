@@ -78,7 +78,14 @@ class TorqueTable:
             raise InputError("torque table contains NaN or Inf")
 
     def __call__(self, t: float) -> np.ndarray:
-        return np.array([np.interp(t, self.t, row) for row in self.u])
+        tt, uu = np.asarray(self.t, dtype=float), np.asarray(self.u, dtype=float)
+        if t <= tt[0]:
+            return uu[:, 0].copy()
+        if t >= tt[-1]:
+            return uu[:, -1].copy()
+        k = int(np.searchsorted(tt, t, side="right")) - 1
+        w = (t - tt[k]) / (tt[k + 1] - tt[k])
+        return (1.0 - w) * uu[:, k] + w * uu[:, k + 1]
 
     @classmethod
     def from_csv(cls, path: str | Path, u_names: list[str]) -> "TorqueTable":
@@ -166,6 +173,7 @@ def simulate(
     atol: float = 1e-10,
     n_out: int = 401,
     t_eval: np.ndarray | None = None,
+    compile: bool = False,
 ) -> SimulationResult:
     """Integrate dx/dt = f(x, u(t), p) from ``x0`` over [0, t_final].
 
@@ -185,6 +193,8 @@ def simulate(
         Integrator and its tolerances.
     n_out, t_eval
         Output grid: ``t_eval`` if given, else ``n_out`` uniform times.
+    compile
+        Use compiled f and ∂f/∂x (:mod:`madl.codegen`; compiled once, cached on disk).
 
     Returns
     -------
@@ -219,7 +229,18 @@ def simulate(
     if t_eval.ndim != 1 or not np.all(np.isfinite(t_eval)) or t_eval.min() < 0 or t_eval.max() > t_final:
         raise InputError(f"t_eval: must be finite times within [0, {t_final}] s")
 
-    f_fun, jac_fun = model.functions.f, model.functions.jac_f
+    if compile:
+        from madl.codegen import native
+
+        f_native, jac_native = native(model.functions.f), native(model.functions.jac_f)
+
+        def f_fun(x, u, p):
+            return f_native(x, u, p)[0]
+
+        def jac_fun(x, u, p):
+            return jac_native(x, u, p)
+    else:
+        f_fun, jac_fun = model.functions.f, model.functions.jac_f
     w_sl = slice(L.nq + L.v_actuated.start, L.nq + L.v_actuated.stop)
 
     def rhs(t, z):

@@ -1,0 +1,164 @@
+"""Figures of optimal trajectories (they never solve anything).
+
+* :func:`path_figure` — paths of the mount point F and the end effector in the
+  plane, the robot drawn at start and goal (the paper's Fig. 5a, 8).
+* :func:`angles_figure` — joint angles and wheel angles (Fig. 6).
+* :func:`torques_figure` — torques with their speed-dependent envelopes (Fig. 7).
+* :func:`deflection_figure` — tip deflections of each link (Fig. 9).
+
+Each takes one trajectory or several (overlaid, labelled by link model or by
+the ``labels`` given) and returns a matplotlib Figure.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from madl.model.model import Model  # noqa: E402
+from madl.ocp.solution import Trajectory  # noqa: E402
+from madl.plots.robot import draw_robot  # noqa: E402
+
+__all__ = ["path_figure", "angles_figure", "torques_figure", "deflection_figure", "trajectory_figures", "tip_deflections"]
+
+COLORS = {"rigid": "tab:blue", "linear": "tab:orange", "nonlinear": "tab:green"}
+
+
+def _items(models, trajs, labels):
+    if isinstance(trajs, Trajectory):
+        trajs, models = [trajs], [models]
+    elif isinstance(models, Model):
+        models = [models] * len(trajs)
+    labels = labels or [t.link_model for t in trajs]
+    return list(zip(models, trajs, labels))
+
+
+def _color(label: str, k: int) -> str:
+    return COLORS.get(label, f"C{k}")
+
+
+def tip_deflections(model: Model, traj: Trajectory) -> np.ndarray:
+    """Transverse tip deflection v_i(L_i, t) of each link [m], shape (n_links, N).
+
+    With the modes normalised to φ(L) = 1 this is the sum of the link's modal coordinates.
+    """
+    L = model.layout
+    out = np.zeros((L.n_links, traj.t.size))
+    for i in range(L.n_links):
+        sl = L.q_link_flex(i)
+        out[i] = traj.x[sl].sum(axis=0)
+    return out
+
+
+def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
+    """Paths of F and of the end effector, the robot at start and at the goal."""
+    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    for k, (model, traj, label) in enumerate(_items(models, trajs, labels)):
+        L = model.layout
+        c = _color(label, k)
+        q = traj.x[: L.nq]
+        tip = model.tip(q)
+        if not L.fixed_base:
+            ax.plot(q[0], q[1], "--", color=c, lw=1.2, label=f"F ({label})")
+        ax.plot(tip[0], tip[1], "-", color=c, lw=1.8, label=f"end effector ({label})")
+        if k == 0:
+            draw_robot(ax, model, q[:, 0], color="0.35")
+            ax.annotate("A", tip[:, 0], textcoords="offset points", xytext=(6, 6))
+        draw_robot(ax, model, q[:, -1], color=c, alpha=0.8)
+        if k == 0:
+            ax.annotate("B", tip[:, -1], textcoords="offset points", xytext=(6, 6))
+    for centre, radius in obstacles:
+        ax.add_patch(plt.Circle(centre, radius, color="k", alpha=0.6))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or "paths of the mount point F and the end effector")
+    return fig
+
+
+def angles_figure(models, trajs, labels=None, title: str = ""):
+    """Joint angles (left) and wheel angles (right, mobile base)."""
+    items = _items(models, trajs, labels)
+    mobile = not items[0][0].layout.fixed_base
+    fig, axes = plt.subplots(1, 2 if mobile else 1, figsize=(11 if mobile else 6, 4), constrained_layout=True, squeeze=False)
+    for k, (model, traj, label) in enumerate(items):
+        L = model.layout
+        c = _color(label, k)
+        for j, name in enumerate(L.q_names[L.q_joints]):
+            axes[0, 0].plot(traj.t, traj.x[L.q_joints][j], color=c, ls=["-", "--", ":", "-."][j % 4], label=f"{name} ({label})")
+        if mobile:
+            for j, name in enumerate(L.q_names[L.q_wheels]):
+                axes[0, 1].plot(traj.t, traj.x[L.q_wheels][j], color=c, ls=["-", "--"][j], label=f"{name} ({label})")
+    axes[0, 0].set_ylabel("joint angle [rad]")
+    if mobile:
+        axes[0, 1].set_ylabel("wheel angle [rad]")
+    for ax in axes[0]:
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "optimal angular positions")
+    return fig
+
+
+def torques_figure(models, trajs, labels=None, title: str = ""):
+    """Each actuator's torque with its envelope U± = ±K1 − K2·ω (one panel per actuator)."""
+    items = _items(models, trajs, labels)
+    nu = items[0][0].layout.nu
+    cols = 2 if nu > 1 else 1
+    rows = int(np.ceil(nu / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.2 * rows), constrained_layout=True, squeeze=False)
+    for k, (model, traj, label) in enumerate(items):
+        c = _color(label, k)
+        for i, name in enumerate(model.layout.u_names):
+            ax = axes.flat[i]
+            ax.plot(traj.t, traj.u[i], color=c, lw=1.5, label=f"{name} ({label})")
+            if traj.lower is not None:
+                ax.plot(traj.t, traj.upper[i], color=c, lw=0.8, ls="--")
+                ax.plot(traj.t, traj.lower[i], color=c, lw=0.8, ls="--")
+    for i, ax in enumerate(axes.flat):
+        if i >= nu:
+            ax.set_visible(False)
+            continue
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("torque [N·m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "torques and their speed-dependent bounds (dashed)")
+    return fig
+
+
+def deflection_figure(models, trajs, labels=None, title: str = ""):
+    """Tip deflection of each link against time."""
+    items = _items(models, trajs, labels)
+    n = items[0][0].layout.n_links
+    fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 3.6), constrained_layout=True, squeeze=False)
+    for k, (model, traj, label) in enumerate(items):
+        d = tip_deflections(model, traj)
+        for i in range(n):
+            axes[0, i].plot(traj.t, d[i] * 1e3, color=_color(label, k), lw=1.0, label=label)
+    for i, ax in enumerate(axes[0]):
+        ax.set_title(f"link {i + 1}")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("tip deflection [mm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title or "flexural deflections")
+    return fig
+
+
+def trajectory_figures(models, trajs, labels=None, title: str = "", obstacles=()) -> dict:
+    """All four figures, keyed by file stem."""
+    figs = {
+        "path": path_figure(models, trajs, labels, title, obstacles),
+        "angles": angles_figure(models, trajs, labels, title),
+        "torques": torques_figure(models, trajs, labels, title),
+    }
+    items = _items(models, trajs, labels)
+    if items[0][0].layout.n_flex:
+        figs["deflection"] = deflection_figure(models, trajs, labels, title)
+    return figs
