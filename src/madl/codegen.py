@@ -29,7 +29,7 @@ import numpy as np
 
 from madl.errors import MadlError
 
-__all__ = ["compiled", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
+__all__ = ["compiled", "compiled_with_derivatives", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
 
 FLAGS = ("-O1", "-fPIC", "-shared")
 
@@ -106,12 +106,33 @@ def compile_source(name: str, source: bytes) -> Path | None:
     return target
 
 
-def _source(fn: ca.Function) -> bytes:
+def _source(fn: ca.Function, *more: ca.Function) -> bytes:
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
-        cg.add(fn)
+        for g in (fn, *more):
+            cg.add(g)
         cg.generate(str(Path(tmp)) + os.sep)
         return (Path(tmp) / f"{fn.name()}.c").read_bytes()
+
+
+def compiled_with_derivatives(fn: ca.Function) -> ca.Function:
+    """``fn`` compiled together with the derivatives an NLP solver asks for.
+
+    The library holds ``fn``, its Jacobian, its reverse derivative and the
+    Jacobian of that (CasADi's ``jac_<name>``, ``adj1_<name>``,
+    ``jac_adj1_<name>`` naming, which :func:`casadi.external` picks up), and
+    its forward derivative — enough for IPOPT's exact Hessian of a Lagrangian
+    in which ``fn`` is mapped over any number of points. The library does not
+    depend on that number, so one compile serves every mesh.
+    """
+    if compiler_available() is None:
+        _no_compiler()
+        return fn
+    source = _source(fn, fn.jacobian(), fn.reverse(1), fn.reverse(1).jacobian(), fn.forward(1))
+    memo = "derivs:" + hashlib.sha256(source).hexdigest()
+    if memo not in _loaded:
+        _loaded[memo] = ca.external(fn.name(), str(compile_source(f"{fn.name()}_with_derivatives", source)))
+    return _loaded[memo]
 
 
 class NativeFunction:

@@ -272,9 +272,6 @@ class CostPreset(enum.Enum):
     MIN_VIBRATION = "min_vibration"  # R = 0.01 I, Wp = 0, Wv = 1 on the flexural rates only
 
 
-Weight = Annotated[float, Field(allow_inf_nan=False, ge=0)]
-
-
 class CostConfig(StrictModel):
     """J = ∫ ½‖q‖²_Wp + ½‖v‖²_Wv + ½‖u‖²_R dt (eq. 3.1), matrices as diagonals.
 
@@ -284,17 +281,22 @@ class CostConfig(StrictModel):
     """
 
     preset: CostPreset = CostPreset.MIN_EFFORT
-    R: Weight | list[Weight] | None = Field(None, description="effort weights, one per actuator (> 0)")
-    Wp: Weight | list[Weight] | None = Field(None, description="weights on q (X1), one per coordinate")
-    Wv: Weight | list[Weight] | None = Field(None, description="weights on v (X2), one per reduced rate")
+    R: Finite | list[Finite] | None = Field(None, description="effort weights, one per actuator (> 0)")
+    Wp: Finite | list[Finite] | None = Field(None, description="weights on q (X1), one per coordinate (>= 0)")
+    Wv: Finite | list[Finite] | None = Field(None, description="weights on v (X2), one per reduced rate (>= 0)")
 
-    @field_validator("R")
+    @field_validator("R", "Wp", "Wv")
     @classmethod
-    def _effort_positive(cls, value):
-        values = value if isinstance(value, list) else [value] if value is not None else []
+    def _signs(cls, value, info):
+        if value is None:
+            return value
+        values = value if isinstance(value, list) else [value]
         for k, w in enumerate(values):
-            if w <= 0:
-                raise ValueError(f"R[{k}] = {w}: must be > 0 (the control law divides by R)")
+            where = f"entry {k} ({w}) " if isinstance(value, list) else ""
+            if info.field_name == "R" and w <= 0:
+                raise ValueError(f"{where}must be > 0 (the control law divides by R)")
+            if w < 0:
+                raise ValueError(f"{where}must be >= 0 (a weight)")
         return value
 
 

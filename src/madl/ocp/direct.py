@@ -14,7 +14,8 @@ Estimation Using Nonlinear Programming*, 2nd ed., SIAM 2010, section 4.6):
 The motor envelopes are hard path constraints at every collocation point,
 linear in (u, ω): −K1 <= u + K2·ω <= K1 (eq. 3.6). f is evaluated over all
 points in one mapped call; the NLP functions (with IPOPT's exact Hessian) can
-be generated as C and compiled once (:mod:`madl.codegen`).
+use f compiled once with its derivatives (:mod:`madl.codegen`); the library
+does not depend on the mesh, so one compile serves every mesh size.
 
 Costate estimate: with the defect written as x_{k+1} − x_k − (quadrature), the
 multiplier λ_k of interval k's (Simpson) defect approximates −ψ(t_{k+½}) (the
@@ -24,16 +25,13 @@ cost is integrated, so no 1/h factor). This is what seeds the indirect solver.
 from __future__ import annotations
 
 import enum
-import os
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from madl.codegen import compile_source
+from madl.codegen import compiled_with_derivatives
 from madl.errors import ConvergenceError
 from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
 from madl.ocp.problem import OcpSpec
@@ -61,7 +59,7 @@ class DirectOptions:
     tol
         IPOPT's tolerance.
     compile
-        Generate and compile the NLP's C code (cached on disk).
+        Use the model's f compiled with its derivatives (cached on disk).
     """
 
     scheme: Scheme = Scheme.HERMITE_SIMPSON
@@ -119,7 +117,13 @@ class _Transcription:
         X = ca.MX.sym("X", L.nx, m)
         U = ca.MX.sym("U", L.nu, m)
         p = ca.MX.sym("p", 2)
-        F = spec.model.functions.f.map(m)(X, U, ca.repmat(p, 1, m))
+        f = spec.model.functions.f
+        self.compile_time_s = 0.0
+        if options.compile:
+            start = time.perf_counter()
+            f = compiled_with_derivatives(f)
+            self.compile_time_s = time.perf_counter() - start
+        F = f.map(m)(X, U, ca.repmat(p, 1, m))
         xs, us = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
         Lfun = ca.Function("L", [xs, us], [spec.running_cost_sx(xs, us)])
         Lall = Lfun.map(m)(X, U)
@@ -164,21 +168,6 @@ class _Transcription:
             "ipopt.linear_solver": "mumps",
         }
         self.solver = ca.nlpsol("direct", "ipopt", nlp, ipopt)
-        self.compile_time_s = 0.0
-        if options.compile:
-            start = time.perf_counter()
-            with tempfile.TemporaryDirectory() as tmp:
-                cwd = os.getcwd()
-                try:
-                    os.chdir(tmp)
-                    self.solver.generate_dependencies("direct_nlp.c")
-                    source = Path("direct_nlp.c").read_bytes()
-                finally:
-                    os.chdir(cwd)
-            lib = compile_source("direct_nlp", source)
-            if lib is not None:
-                self.solver = ca.nlpsol("direct", "ipopt", str(lib), ipopt)
-            self.compile_time_s = time.perf_counter() - start
         # bounds of w and g
         nw = w.shape[0]
         lbx, ubx = -np.inf * np.ones(nw), np.inf * np.ones(nw)
