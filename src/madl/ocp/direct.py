@@ -33,7 +33,11 @@ import numpy as np
 
 from madl.codegen import compiled_with_derivatives
 from madl.errors import ConvergenceError
-from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
+from madl.ocp.mesh import highest_frequency, intervals_for
+
+# ω_max·h per interval: 0.25 keeps the replayed terminal miss of the fastest mode
+# below epsilon = 1e-4 (measured, docs/optimal-control.md); 0.5 gets the cost but not the phase
+DIRECT_PHASE_PER_INTERVAL = 0.25
 from madl.ocp.problem import OcpSpec
 from madl.ocp.solution import SolveStatus, Trajectory, finish
 
@@ -55,7 +59,7 @@ class DirectOptions:
         Transcription.
     intervals
         Mesh intervals; None sizes the mesh from the highest rest frequency
-        (ω_max·h <= ``phase_per_interval``).
+        (ω_max·h <= ``phase_per_interval``, 0.25 by default).
     tol
         IPOPT's tolerance.
     compile
@@ -64,7 +68,7 @@ class DirectOptions:
 
     scheme: Scheme = Scheme.HERMITE_SIMPSON
     intervals: int | None = None
-    phase_per_interval: float = DEFAULT_PHASE_PER_INTERVAL
+    phase_per_interval: float = DIRECT_PHASE_PER_INTERVAL
     tol: float = 1e-8
     max_iter: int = 1000
     compile: bool = True

@@ -7,14 +7,14 @@ that the real robot cannot follow. We linearise the model at rest at the start
 and at the goal (the joints and wheels free, as they are under the optimiser),
 take the highest natural frequency ω_max of K·w = ω²·M·w, and choose
 
-    h <= c / ω_max,   c = 0.5 by default,
+    h <= c / ω_max,
 
-c being radians of the fastest vibration per mesh interval. For the
-fourth-order Lobatto/Hermite–Simpson schemes the relative frequency error of a
-harmonic oscillator is about (ωh)^4/2880, i.e. 2e-5 at c = 0.5 (Hairer, Lubich
-& Wanner, *Geometric Numerical Integration*, on the phase error of collocation
-methods), which keeps the phase of the fastest mode within a few hundredths of
-a radian over the manoeuvre; the replay of every solution checks it anyway.
+c being radians of the fastest vibration per mesh interval: 0.5 for the
+initial mesh of solve_bvp (which refines it on its own), 0.25 for the direct
+Hermite–Simpson mesh. The fourth-order schemes' phase error grows as (ωh)^4
+per radian of vibration; measured on a stiff link, the replayed terminal miss
+at c = 0.5 is 7e-4 (above epsilon = 1e-4) and at c = 0.25 it is 3e-6
+(docs/optimal-control.md). The replay of every solution checks it anyway.
 """
 
 from __future__ import annotations

@@ -78,6 +78,10 @@ class Trajectory:
         Φ at tf of the solution itself; ``h`` = ½‖Φ‖².
     collocation_residual
         Largest collocation residual the solver reported.
+    omega_max, omega_max_path
+        Highest rest frequency [rad/s] at start and goal (the mesh was sized
+        from it) and along the solution (13 samples; the arm may pass through
+        stiffer configurations).
     """
 
     method: str
@@ -106,6 +110,7 @@ class Trajectory:
     solve_time_s: float
     mesh_intervals: int
     omega_max: float
+    omega_max_path: float
     epsilon: float
     x_names: list
     u_names: list
@@ -156,6 +161,7 @@ class Trajectory:
             "mesh_intervals": self.mesh_intervals,
             "mesh_points": int(self.t.size),
             "omega_max_rad_s": self.omega_max,
+            "omega_max_path_rad_s": self.omega_max_path,
         }
 
 
@@ -226,6 +232,10 @@ def finish(
             converged, status_if_failed = False, SolveStatus.NOT_CONVERGED
             message = f"{message}; the solution contains NaN/Inf in {name}"
             x, u = np.nan_to_num(x), np.nan_to_num(u)
+    from madl.ocp.mesh import highest_frequency
+
+    samples = np.linspace(0, t.size - 1, 13).astype(int)
+    omega_path = highest_frequency(spec.model, [x[:, k] for k in samples], spec.payload) if converged else float("nan")
     terms_t = spec.running_cost(x, u)
     terms = {k: float(np.trapezoid(v, t)) for k, v in terms_t.items()}
     e = spec.terminal_error(x[:, -1])
@@ -274,6 +284,7 @@ def finish(
         solve_time_s=float(solve_time_s),
         mesh_intervals=int(mesh_intervals),
         omega_max=float(omega_max),
+        omega_max_path=float(omega_path),
         epsilon=spec.epsilon,
         x_names=list(spec.layout.x_names),
         x_units=list(spec.layout.q_units()) + list(spec.layout.v_units()),
@@ -394,6 +405,7 @@ def load_trajectory(folder: str | Path) -> Trajectory:
         solve_time_s=s["solve_time_s"],
         mesh_intervals=s["mesh_intervals"],
         omega_max=s["omega_max_rad_s"],
+        omega_max_path=s.get("omega_max_path_rad_s", float("nan")),
         epsilon=s["epsilon"],
         x_names=xn,
         u_names=un,
