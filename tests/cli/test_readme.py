@@ -25,3 +25,14 @@ def test_quick_start_is_two_commands_and_ci_runs_the_test_command():
     test_cmd = quick[1].split("&&")[-1].strip()
     ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8")
     assert test_cmd in ci
+
+
+def test_readme_optimal_control_example_runs():
+    text = README.read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 2, "README has no optimal-control example"
+    namespace: dict = {}
+    exec(compile(blocks[1], "README.md", "exec"), namespace)  # noqa: S102 - our own docs
+    traj, spec = namespace["traj"], namespace["spec"]
+    assert traj.success, traj.message
+    assert traj.replay.h <= spec.epsilon

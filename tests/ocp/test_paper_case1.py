@@ -44,3 +44,28 @@ def test_heavier_payload_costs_more_and_loads_the_motors_more():
     assert heavy.success and "rigid, 0.5 kg" in heavy.message  # warm-started from the light one
     assert heavy.cost > light.cost
     assert heavy.max_torque_ratio > light.max_torque_ratio
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("link_model", ["linear", "nonlinear"])
+def test_flexible_case1_direct_and_indirect_agree_on_the_same_extremal(link_model):
+    """Minimum effort with flexible links has more than one extremal (docs/optimal-control.md):
+    the direct solve from a straight-line guess, and the indirect solve seeded from it, must
+    land on the same one and agree there."""
+    spec = paper_spec(link_model, modes=1, payload=0.5)
+    direct = solve_direct(spec, DirectOptions(phase_per_interval=0.5, replay=False))
+    assert direct.solver_stats["return_status"] == "Solve_Succeeded", direct.message
+    ind = solve_indirect(spec, IndirectOptions(tol=1e-5), guess=direct)
+    assert ind.success, ind.message
+    _agree(ind, direct, spec)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("link_model", ["linear", "nonlinear"])
+def test_flexible_case1_default_indirect_is_near_the_rigid_optimum(link_model):
+    """The default seed (coarse direct solve) finds the smooth extremal, a hair above the rigid cost:
+    EI = 800 N·m² links barely bend under these torques."""
+    rigid = solve_indirect(paper_spec("rigid", modes=0, payload=0.5))
+    flex = solve_indirect(paper_spec(link_model, modes=1, payload=0.5), IndirectOptions(tol=1e-3))
+    assert flex.success, flex.message
+    np.testing.assert_allclose(flex.cost, rigid.cost, rtol=1e-3)

@@ -317,11 +317,15 @@ def _solver_options(method: str, intervals: Optional[int], compile_: bool):
     raise typer.BadParameter(f"{method!r}: must be indirect or direct", param_hint="--method")
 
 
-def _solve(spec, method: str, options, guess=None):
+def _solve(spec, method: str, options, guess=None, status=None):
     from madl.ocp.direct import solve_direct
     from madl.ocp.indirect import solve_indirect
 
-    return (solve_indirect if method == "indirect" else solve_direct)(spec, options, guess=guess)
+    def progress(text: str) -> None:
+        if status is not None:
+            status.update(f"{method}: {text} …")
+
+    return (solve_indirect if method == "indirect" else solve_direct)(spec, options, guess=guess, progress=progress)
 
 
 def _trajectory_table(summary: dict, title: str) -> Table:
@@ -387,8 +391,8 @@ def solve(
         model = _build(config, link_model)
         spec = build_spec(model, payload_mass=payload, impose_bounds=bounds)
         options = _solver_options(method, intervals, compile_)
-        with err.status(f"solving ({method}, {model.link_model.value}, {spec.payload[0]:g} kg) …"):
-            traj = _solve(spec, method, options)
+        with err.status(f"solving ({method}, {model.link_model.value}, {spec.payload[0]:g} kg) …") as status:
+            traj = _solve(spec, method, options, status=status)
     except MadlError as exc:
         _fail(exc)
     summary = traj.summary()

@@ -214,7 +214,9 @@ class Model:
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if np.any(x < 0) or np.any(x > params.length) or not np.all(np.isfinite(x)):
             raise InputError(f"x: must lie in [0, {params.length}] m along link {link}")
-        Pm = np.array(self.functions.link_coefficients(qs[:, 0])[link])
+        coeffs = self.functions.link_coefficients(qs[:, 0])
+        coeffs = coeffs if isinstance(coeffs, (list, tuple)) else [coeffs]  # CasADi returns one output bare
+        Pm = np.array(coeffs[link])
         return Pm @ shape_functions(params.basis, x, self.link_model is LinkModel.NONLINEAR)
 
     @property

@@ -27,6 +27,7 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -193,6 +194,7 @@ def solve_direct(
     *,
     guess: Trajectory | None = None,
     raise_on_failure: bool = False,
+    progress: Callable[[str], None] | None = None,
     _cache: dict = {},  # noqa: B006 - per-process transcription cache keyed by (spec id, options, n)
 ) -> Trajectory:
     """Solve the spec by direct collocation.
@@ -209,6 +211,8 @@ def solve_direct(
     raise_on_failure
         Raise :class:`ConvergenceError` (carrying the result) instead of
         returning a failed Trajectory.
+    progress
+        Called with a one-line description of each stage (for a live display).
 
     Returns
     -------
@@ -224,14 +228,17 @@ def solve_direct(
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,
            options.tol, options.max_iter, options.compile, options.print_level, n)
+    say = progress or (lambda text: None)
     tr = _cache.get(key)
     if tr is None:
+        say(f"building the NLP ({options.scheme.value}, {n} intervals)")
         tr = _Transcription(spec, options, n)
         _cache.clear()  # keep one NLP per process: they are large
         _cache[key] = tr
     start = time.perf_counter()
     x_init, u_init = initial_guess(spec, tr.t, guess)
     w0 = np.concatenate([x_init.ravel(order="F"), u_init.ravel(order="F")])
+    say(f"IPOPT on {n} {options.scheme.value} intervals")
     sol = tr.solver(x0=w0, p=spec.payload, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
     stats = tr.solver.stats()
     wall = time.perf_counter() - start

@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import enum
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -254,6 +255,7 @@ def solve_indirect(
     *,
     guess: Trajectory | None = None,
     raise_on_failure: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> Trajectory:
     """Solve the spec by Pontryagin's principle and collocation (solve_bvp).
 
@@ -270,6 +272,8 @@ def solve_indirect(
         direct solution) whose states and costates start the iteration.
     raise_on_failure
         Raise :class:`ConvergenceError` instead of returning a failed result.
+    progress
+        Called with a one-line description of each stage (for a live display).
 
     Returns
     -------
@@ -277,16 +281,20 @@ def solve_indirect(
         With costates; replayed.
     """
     options = options or IndirectOptions()
+    say = progress or (lambda text: None)
     L = spec.layout
     start = time.perf_counter()
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
     n0 = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
     t = np.linspace(0.0, spec.tf, n0 + 1)
+    say("seeding states and costates")
     x, lam, seed_note = _seed(spec, options, guess, t)
     y = np.vstack([x, lam])
     stages = []
+    say("building the TPBVP functions")
     fns = hamiltonian_functions(spec, bounded=False, compile=options.compile)
     nu = _nu_guess(spec, fns, y[:, -1])
+    say(f"solve_bvp on {t.size} nodes (unbounded)")
     sol = _run_bvp(spec, fns, t, y, nu, 1.0, options)
     stages.append(("unbounded", sol.status, sol.niter, sol.x.size))
     s_final, bounded_used = 1.0, False
@@ -299,12 +307,14 @@ def solve_indirect(
             bounded_used = True
             fns = hamiltonian_functions(spec, bounded=True, compile=options.compile)
             for s in options.saturation_widths:
+                say(f"solve_bvp with smooth saturation width {s:g}·K1")
                 sol = _run_bvp(spec, fns, sol.x, sol.y, sol.p if fns.n_params else None, s, options)
                 stages.append((f"saturation width {s:g}", sol.status, sol.niter, sol.x.size))
                 s_final = s
                 if not sol.success:
                     break
     wall = time.perf_counter() - start
+    say("replaying the torques")
     # evaluate at nodes and interval midpoints
     tn = sol.x
     tt = np.empty(2 * tn.size - 1)

@@ -1,0 +1,56 @@
+"""Compiled CasADi functions equal the uncompiled ones; no compiler is said once, not hidden."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from madl import codegen
+
+
+def _fn(name="cg_test"):
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
+    return ca.Function(name, [x, y], [ca.sin(x) * y[0] + y[1], ca.jacobian(ca.sin(x) * y[0], x)])
+
+
+def test_compiled_and_native_match_casadi(tmp_path, monkeypatch):
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    fn = _fn()
+    rng = np.random.default_rng(0)
+    x, y = rng.standard_normal(3), rng.standard_normal(2)
+    ref = [np.array(o) for o in fn(x, y)]
+    ext = codegen.compiled(fn)
+    for a, b in zip(ext(x, y), ref):
+        np.testing.assert_allclose(np.array(a), b, rtol=1e-14, atol=1e-14)
+    nat = codegen.native(fn)
+    for a, b in zip(nat(x, y), ref):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
+    assert list(tmp_path.glob("cg_test_*.so"))  # cached on disk
+    # mapped over many points in one call
+    X, Y = rng.standard_normal((3, 50)), rng.standard_normal((2, 50))
+    np.testing.assert_allclose(np.array(ext.map(50)(X, Y)[0]), np.array(fn.map(50)(X, Y)[0]), rtol=1e-14)
+
+
+def test_derivatives_travel_with_the_library(tmp_path, monkeypatch):
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("cg_deriv", [x], [ca.vertcat(x[0] ** 3 * x[1], ca.exp(x[1]))])
+    ext = codegen.compiled_with_derivatives(fn)
+    xm = ca.MX.sym("x", 2)
+    lam = np.array([0.3, -1.2])
+    hess = ca.Function("h", [xm], [ca.hessian(ca.dot(ca.DM(lam), ext(xm)), xm)[0]])
+    x0 = np.array([0.7, 0.2])
+    ref = ca.Function("r", [x], [ca.hessian(ca.dot(ca.DM(lam), fn(x)), x)[0]])
+    np.testing.assert_allclose(np.array(hess(x0)), np.array(ref(x0)), rtol=1e-12)
+
+
+def test_without_a_compiler_it_runs_uncompiled_and_says_so_once(monkeypatch, capsys):
+    monkeypatch.setenv("MADL_COMPILE", "0")
+    monkeypatch.setattr(codegen.compile_stats, "told_no_compiler", False)
+    fn = _fn("cg_nocc")
+    assert codegen.compiled(fn) is fn
+    codegen.compiled(fn)
+    err = capsys.readouterr().err
+    assert err.count("running CasADi functions uncompiled") == 1
+    out = codegen.native(fn)(np.ones(3), np.ones(2))
+    np.testing.assert_allclose(out[0], np.array(fn(np.ones(3), np.ones(2))[0]))
