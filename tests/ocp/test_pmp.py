@@ -106,3 +106,22 @@ def test_bounded_indirect_agrees_with_direct_hard_bounds():
     assert direct.max_torque_ratio <= 1 + 1e-6
     assert indirect.max_torque_ratio <= 1 + 1e-3 * np.log(2) + 1e-9
     np.testing.assert_allclose(np.interp(direct.t, indirect.t, indirect.u[0]), direct.u[0], atol=0.02)
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_tpbvp_jacobian_matches_finite_differences_of_the_rhs(bounded):
+    spec = paper_spec("nonlinear", modes=1, bounds=bounded)
+    fns = hamiltonian_functions(spec, bounded=bounded, compile=False)
+    nx = spec.layout.nx
+    rng = np.random.default_rng(11)
+    y = np.concatenate([spec.x0 + 0.05 * rng.standard_normal(nx), rng.standard_normal(nx)])
+    s = 0.1
+    J = np.array(fns.ode_jac(y, spec.payload, s))
+    step = 1e-6
+    fd = np.column_stack([
+        (np.array(fns.ode(y + step * e, spec.payload, s)) - np.array(fns.ode(y - step * e, spec.payload, s))).ravel()
+        / (2 * step)
+        for e in np.eye(2 * nx)
+    ])
+    scale = np.max(np.abs(J))
+    np.testing.assert_allclose(J, fd, rtol=1e-5, atol=1e-7 * scale)

@@ -142,8 +142,16 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
     lamdot = -ca.gradient(H_star, x)  # total gradient: includes the bound's dependence on x
     y = ca.vertcat(x, lam)
     rhs = ca.vertcat(xdot, lamdot)
+    if bounded:
+        jac = ca.jacobian(rhs, y)
+    else:
+        # Hamiltonian structure (ẋ = ∂H*/∂λ exactly when u* is interior):
+        # J = [[A, B], [−H*_xx, −Aᵀ]] — half the operations of differentiating the whole RHS
+        A = ca.jacobian(xdot, x)
+        Hxx, _ = ca.hessian(H_star, x)
+        jac = ca.blockcat([[A, ca.jacobian(xdot, lam)], [-Hxx, -A.T]])
     ode = ca.Function("tpbvp_ode", [y, p, s], [rhs])
-    ode_jac = ca.Function("tpbvp_jac", [y, p, s], [ca.densify(ca.jacobian(rhs, y))])
+    ode_jac = ca.Function("tpbvp_jac", [y, p, s], [ca.densify(jac)])
     control = ca.Function("tpbvp_control", [y, p, s], [u_law])
 
     # boundary conditions
