@@ -179,6 +179,37 @@ class NativeFunction:
             raise MadlError(f"{self.name}: the compiled function returned error code {rc}")
         return outs
 
+    def columns(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        """Evaluate at M points given as columns; 1-D inputs are shared by all points.
+
+        Returns one array per output, shape (rows·cols of that output, M), each
+        column the output at one point in column-major order. No CasADi DM is
+        built, so large batches (thousands of 38×38 Jacobians) cost only the
+        compiled evaluation plus a few microseconds per point.
+        """
+        arrays = [np.asfortranarray(a, dtype=float) for a in inputs]
+        m = max((a.shape[1] for a in arrays if a.ndim == 2), default=1)
+        for i, a in enumerate(arrays):
+            rows = self._in_shapes[i][0] * self._in_shapes[i][1]
+            if (a.ndim == 2 and a.shape != (rows, m)) or (a.ndim == 1 and a.size != rows):
+                raise MadlError(f"{self.name}: input {i} has shape {a.shape}, expected ({rows}, {m}) or ({rows},)")
+        outs = [np.zeros((shape[0] * shape[1], m), order="F") for shape in self._out_shapes]
+        in_base = [a.ctypes.data for a in arrays]
+        in_step = [a.shape[0] * 8 if a.ndim == 2 else 0 for a in arrays]
+        out_base = [o.ctypes.data for o in outs]
+        out_step = [o.shape[0] * 8 for o in outs]
+        iw = self._iw.ctypes.data_as(ctypes.c_void_p)
+        w = self._w.ctypes.data_as(ctypes.c_void_p)
+        arg, res, fn = self._arg, self._res, self._fn
+        for k in range(m):
+            for i in range(len(arrays)):
+                arg[i] = in_base[i] + k * in_step[i]
+            for j in range(len(outs)):
+                res[j] = out_base[j] + k * out_step[j]
+            if fn(arg, res, iw, w, 0) != 0:
+                raise MadlError(f"{self.name}: the compiled function returned an error at point {k}")
+        return outs
+
 
 def _dense_outputs(fn: ca.Function) -> ca.Function:
     """The same Function with every output densified (so C buffers are plain arrays)."""

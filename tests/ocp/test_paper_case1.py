@@ -19,10 +19,11 @@ def _agree(a, b, spec):
     """Costs within 0.5 % (the issue's bar) and trajectories to plotting accuracy."""
     np.testing.assert_allclose(a.cost, b.cost, rtol=5e-3)
     L = spec.layout
+    dense, coarse = (a, b) if a.t.size >= b.t.size else (b, a)  # interpolate the denser onto the coarser
     for k in list(range(L.q_flex.start)) + list(range(L.nq, L.nq + L.nu)):
-        span = np.ptp(a.x[k]) or 1.0
-        other = np.interp(a.t, b.t, b.x[k])
-        assert np.max(np.abs(a.x[k] - other)) < 5e-3 * span, L.x_names[k]
+        span = np.ptp(coarse.x[k]) or 1.0
+        other = np.interp(coarse.t, dense.t, dense.x[k])
+        assert np.max(np.abs(coarse.x[k] - other)) < 5e-3 * span, L.x_names[k]
 
 
 def test_rigid_case1_indirect_and_direct_agree():

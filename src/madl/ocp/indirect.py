@@ -41,7 +41,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from madl.codegen import compiled
+from madl.codegen import compiled, compiler_available, native
 from madl.errors import ConvergenceError
 from madl.ocp.direct import DirectOptions, Scheme, initial_guess, solve_direct
 from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
@@ -105,11 +105,24 @@ class HamiltonianFunctions:
     n_params: int
     _maps: dict
 
+    native: dict | None = None  # name -> NativeFunction (compiled), else None
+
     def mapped(self, name: str, m: int) -> ca.Function:
         key = (name, m)
         if key not in self._maps:
             self._maps[key] = getattr(self, name).map(m)
         return self._maps[key]
+
+    def columns(self, name: str, Y: np.ndarray, p: np.ndarray, s: float) -> np.ndarray:
+        """``name`` at the columns of Y: (rows of one output, M), one column per point."""
+        m = Y.shape[1]
+        if self.native is not None:
+            return self.native[name].columns(Y, np.asarray(p, float), np.array([s]))[0]
+        out = np.array(self.mapped(name, m)(Y, np.tile(np.asarray(p, float)[:, None], (1, m)), s))
+        if name == "ode_jac":  # CasADi's map concatenates the (n, n) blocks horizontally
+            n = Y.shape[0]
+            return out.reshape(n, m, n).transpose(0, 2, 1).reshape(n * n, m, order="F")
+        return out
 
 
 def _softplus(a):
@@ -175,8 +188,11 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
         [ya, yb, nu_sym],
         [ca.densify(ca.jacobian(res, ya)), ca.densify(ca.jacobian(res, yb)), ca.densify(ca.jacobian(res, nu_sym))],
     )
-    if compile:
-        ode, ode_jac, control = compiled(ode), compiled(ode_jac), compiled(control)
+    native_fns = None
+    if compile and compiler_available() is not None:
+        native_fns = {"ode": native(ode), "ode_jac": native(ode_jac), "control": native(control)}
+    elif compile:
+        compiled(ode)  # says once that no compiler was found
     fns = HamiltonianFunctions(
         ode=ode,
         ode_jac=ode_jac,
@@ -188,6 +204,7 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
         bc_jac=bc_jac,
         n_params=n_tip,
         _maps={},
+        native=native_fns,
     )
     spec._cache[key] = fns
     return fns
@@ -231,13 +248,11 @@ def _run_bvp(spec, fns, t, y, nu, s, options):
     k = fns.n_params
 
     def fun(tt, yy, pp=None):
-        m = yy.shape[1]
-        return np.array(fns.mapped("ode", m)(yy, np.tile(p[:, None], (1, m)), s))
+        return fns.columns("ode", yy, p, s)
 
     def fun_jac(tt, yy, pp=None):
         m = yy.shape[1]
-        J = np.array(fns.mapped("ode_jac", m)(yy, np.tile(p[:, None], (1, m)), s))
-        J = J.reshape(n, m, n).transpose(0, 2, 1)
+        J = fns.columns("ode_jac", yy, p, s).reshape(n, n, m, order="F")
         if k:
             return J, np.zeros((n, k, m))
         return J
@@ -307,7 +322,7 @@ def solve_indirect(
     stages.append(("unbounded", sol.status, sol.niter, sol.x.size))
     s_final, bounded_used = 1.0, False
     if sol.success and spec.impose_bounds and spec.bounds is not None:
-        u = np.array(fns.mapped("control", sol.x.size)(sol.y, np.tile(spec.payload[:, None], (1, sol.x.size)), 1.0))
+        u = fns.columns("control", sol.y, spec.payload, 1.0)
         from madl.ocp.problem import torque_ratio
 
         omega = sol.y[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
@@ -330,12 +345,12 @@ def solve_indirect(
     yy = sol.sol(tt)
     yy[:, 0::2] = sol.y
     m = tt.size
-    u = np.array(fns.mapped("control", m)(yy, np.tile(spec.payload[:, None], (1, m)), s_final))
+    u = fns.columns("control", yy, spec.payload, s_final)
     Lval = np.array(spec.functions()["L"].map(m)(yy[: L.nx], u)).ravel()
     hk = np.diff(tn)
     cost = float(np.sum(hk / 6 * (Lval[0:-1:2] + 4 * Lval[1::2] + Lval[2::2])))
     td = np.append((tn[:-1, None] + np.diff(tn)[:, None] * np.linspace(0, 1, 5)[None, :-1]).ravel(), tn[-1])
-    ud = np.array(fns.mapped("control", td.size)(sol.sol(td), np.tile(spec.payload[:, None], (1, td.size)), s_final))
+    ud = fns.columns("control", sol.sol(td), spec.payload, s_final)
     collocation = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else 0.0
     stage_text = ", ".join(f"{name}: {'ok' if st == 0 else f'status {st}'}" for name, st, _, _ in stages)
     if sol.success:
