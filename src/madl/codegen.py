@@ -32,6 +32,7 @@ from madl.errors import MadlError
 __all__ = ["compiled", "compiled_with_derivatives", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
 
 FLAGS = ("-O1", "-fPIC", "-shared")
+THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
 
 
 class CompileStats:
@@ -159,6 +160,8 @@ class NativeFunction:
         self._res = (ctypes.c_void_p * max(n_res, 1))()
         self._iw = np.zeros(max(n_iw, 1), dtype=np.int64 if int_t is ctypes.c_int64 else np.int32)
         self._w = np.zeros(max(n_w, 1))
+        # threads pay off only when one evaluation takes much longer than the Python loop step
+        self._heavy = fn.n_instructions() > 100_000 if hasattr(fn, "n_instructions") else False
         self._in_shapes = [fn.size_in(i) for i in range(fn.n_in())]
         self._out_shapes = [fn.size_out(i) for i in range(fn.n_out())]
         self._keep = []
@@ -198,16 +201,42 @@ class NativeFunction:
         in_step = [a.shape[0] * 8 if a.ndim == 2 else 0 for a in arrays]
         out_base = [o.ctypes.data for o in outs]
         out_step = [o.shape[0] * 8 for o in outs]
-        iw = self._iw.ctypes.data_as(ctypes.c_void_p)
-        w = self._w.ctypes.data_as(ctypes.c_void_p)
-        arg, res, fn = self._arg, self._res, self._fn
-        for k in range(m):
-            for i in range(len(arrays)):
-                arg[i] = in_base[i] + k * in_step[i]
-            for j in range(len(outs)):
-                res[j] = out_base[j] + k * out_step[j]
-            if fn(arg, res, iw, w, 0) != 0:
-                raise MadlError(f"{self.name}: the compiled function returned an error at point {k}")
+        n_in, n_out = len(arrays), len(outs)
+        fn = self._fn
+        errors: list[int] = []
+
+        def run(k0: int, k1: int, own: bool) -> None:
+            if own:  # a thread needs its own argument pointers and work arrays
+                arg = (ctypes.c_void_p * len(self._arg))()
+                res = (ctypes.c_void_p * len(self._res))()
+                iw_arr, w_arr = np.zeros_like(self._iw), np.zeros_like(self._w)
+            else:
+                arg, res, iw_arr, w_arr = self._arg, self._res, self._iw, self._w
+            iw = iw_arr.ctypes.data_as(ctypes.c_void_p)
+            w = w_arr.ctypes.data_as(ctypes.c_void_p)
+            for k in range(k0, k1):
+                for i in range(n_in):
+                    arg[i] = in_base[i] + k * in_step[i]
+                for j in range(n_out):
+                    res[j] = out_base[j] + k * out_step[j]
+                if fn(arg, res, iw, w, 0) != 0:
+                    errors.append(k)
+                    return
+
+        threads = min(THREADS, max(1, m // 64)) if self._heavy else 1
+        if threads == 1:
+            run(0, m, False)
+        else:  # ctypes releases the GIL during each call, so the points are evaluated in parallel
+            import threading
+
+            bounds = np.linspace(0, m, threads + 1).astype(int)
+            workers = [threading.Thread(target=run, args=(int(a), int(b), True)) for a, b in zip(bounds[:-1], bounds[1:])]
+            for th in workers:
+                th.start()
+            for th in workers:
+                th.join()
+        if errors:
+            raise MadlError(f"{self.name}: the compiled function returned an error at point {errors[0]}")
         return outs
 
 

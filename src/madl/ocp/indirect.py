@@ -43,12 +43,21 @@ from scipy.integrate import solve_bvp
 
 from madl.codegen import compiled, compiler_available, native
 from madl.errors import ConvergenceError
+from madl.ocp.banded import solve_banded_bvp
 from madl.ocp.direct import DirectOptions, Scheme, initial_guess, solve_direct
 from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
 from madl.ocp.problem import OcpSpec
 from madl.ocp.solution import SolveStatus, Trajectory, finish
 
-__all__ = ["Seed", "IndirectOptions", "solve_indirect", "HamiltonianFunctions", "hamiltonian_functions"]
+__all__ = ["Engine", "Seed", "IndirectOptions", "solve_indirect", "HamiltonianFunctions", "hamiltonian_functions"]
+
+
+class Engine(enum.Enum):
+    """Which collocation solver runs the TPBVP (both: 4th-order Lobatto IIIA)."""
+
+    AUTO = "auto"  # solve_bvp up to ``banded_above`` initial nodes, the banded Newton above
+    SOLVE_BVP = "solve_bvp"  # scipy's, with residual-controlled mesh refinement
+    BANDED = "banded"  # ours: fixed frequency-sized mesh, block-banded LU (madl.ocp.banded)
 
 
 class Seed(enum.Enum):
@@ -76,6 +85,11 @@ class IndirectOptions:
         Continuation sequence of the smooth saturation's width s (relative to K1).
     compile
         Compile the ODE right-hand side and its Jacobian (cached on disk).
+    engine, banded_above, banded_phase_per_interval
+        solve_bvp refines its mesh itself but its general sparse LU runs out
+        of memory beyond ~10⁴ nodes of the full robot; the banded Newton uses
+        a fixed mesh with ω_max·h <= ``banded_phase_per_interval``. AUTO picks
+        the banded one when the initial mesh has more than ``banded_above`` nodes.
     """
 
     tol: float = 1e-6
@@ -88,6 +102,9 @@ class IndirectOptions:
     compile: bool = True
     replay: bool = True
     verbose: int = 0
+    engine: Engine = Engine.AUTO
+    banded_above: int = 4000
+    banded_phase_per_interval: float = 0.25
 
 
 @dataclass
@@ -242,7 +259,7 @@ def _nu_guess(spec: OcpSpec, fns: HamiltonianFunctions, y_end: np.ndarray) -> np
     return np.linalg.lstsq(J[:, free].T, y_end[L.nx :][free], rcond=None)[0]
 
 
-def _run_bvp(spec, fns, t, y, nu, s, options):
+def _run_bvp(spec, fns, t, y, nu, s, options, engine):
     p = spec.payload
     n = y.shape[0]
     k = fns.n_params
@@ -266,6 +283,24 @@ def _run_bvp(spec, fns, t, y, nu, s, options):
             return np.array(da), np.array(db), np.array(dp)
         return np.array(da), np.array(db)
 
+    if engine is Engine.BANDED:
+        nx = n // 2
+
+        def bc_a(ya):
+            da = np.zeros((nx, n))
+            da[:, :nx] = np.eye(nx)
+            return ya[:nx] - spec.x0, da
+
+        def bc_b(yb, pp):
+            res = np.array(fns.bc(np.concatenate([spec.x0, np.zeros(nx)]), yb, pp)).ravel()[nx:]
+            _, db, dp = fns.bc_jac(np.zeros(n), yb, pp)
+            return res, np.array(db)[nx:], np.array(dp)[nx:]
+
+        return solve_banded_bvp(
+            lambda yy: fun(None, yy),
+            lambda yy: fun_jac(None, yy)[0] if k else fun_jac(None, yy),
+            bc_a, bc_b, t, y, nu if k else None, tol=options.tol,
+        )
     kwargs = dict(fun_jac=fun_jac, bc_jac=bc_jac, tol=options.tol, max_nodes=options.max_nodes, verbose=options.verbose)
     if k:
         return solve_bvp(fun, bc, t, y, p=nu, **kwargs)
@@ -309,6 +344,12 @@ def solve_indirect(
     start = time.perf_counter()
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
     n0 = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
+    engine = options.engine
+    if engine is Engine.AUTO:
+        engine = Engine.BANDED if n0 + 1 > options.banded_above else Engine.SOLVE_BVP
+    if engine is Engine.BANDED and options.intervals is None:
+        # no mesh adaptation: a floor of 200 intervals for slow (rigid) dynamics
+        n0 = intervals_for(spec.tf, omega_max, phase_per_interval=options.banded_phase_per_interval, minimum=200)
     t = np.linspace(0.0, spec.tf, n0 + 1)
     say("seeding states and costates")
     x, lam, seed_note = _seed(spec, options, guess, t)
@@ -317,8 +358,8 @@ def solve_indirect(
     say("building the TPBVP functions")
     fns = hamiltonian_functions(spec, bounded=False, compile=options.compile)
     nu = _nu_guess(spec, fns, y[:, -1])
-    say(f"solve_bvp on {t.size} nodes (unbounded)")
-    sol = _run_bvp(spec, fns, t, y, nu, 1.0, options)
+    say(f"{engine.value} on {t.size} nodes (unbounded)")
+    sol = _run_bvp(spec, fns, t, y, nu, 1.0, options, engine)
     stages.append(("unbounded", sol.status, sol.niter, sol.x.size))
     s_final, bounded_used = 1.0, False
     if sol.success and spec.impose_bounds and spec.bounds is not None:
@@ -331,7 +372,7 @@ def solve_indirect(
             fns = hamiltonian_functions(spec, bounded=True, compile=options.compile)
             for s in options.saturation_widths:
                 say(f"solve_bvp with smooth saturation width {s:g}·K1")
-                sol = _run_bvp(spec, fns, sol.x, sol.y, sol.p if fns.n_params else None, s, options)
+                sol = _run_bvp(spec, fns, sol.x, sol.y, sol.p if fns.n_params else None, s, options, engine)
                 stages.append((f"saturation width {s:g}", sol.status, sol.niter, sol.x.size))
                 s_final = s
                 if not sol.success:
@@ -354,15 +395,15 @@ def solve_indirect(
     collocation = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else 0.0
     stage_text = ", ".join(f"{name}: {'ok' if st == 0 else f'status {st}'}" for name, st, _, _ in stages)
     if sol.success:
-        message = f"solve_bvp converged on {tn.size} nodes (max rms residual {collocation:.2g}); seed: {seed_note}"
+        message = f"{engine.value} converged on {tn.size} nodes (max rms residual {collocation:.2g}); seed: {seed_note}"
         if bounded_used:
             message += f"; bounds by smooth saturation down to width {s_final:g}·K1"
     else:
-        message = f"solve_bvp did not converge: {sol.message} (max rms residual {collocation:.3g}); stages: {stage_text}; seed: {seed_note}"
+        message = f"{engine.value} did not converge: {sol.message} (max rms residual {collocation:.3g}); stages: {stage_text}; seed: {seed_note}"
     traj = finish(
         spec,
         method="indirect",
-        scheme="lobatto-iiia (solve_bvp)",
+        scheme=f"lobatto-iiia ({engine.value})",
         t=tt,
         x=yy[: L.nx],
         u=u,
