@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
-from scipy.sparse import coo_matrix
+from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
 __all__ = ["BandedResult", "solve_banded_bvp"]
@@ -56,49 +56,62 @@ def _collocation(fun, t, y):
     return c, f, ym, fm
 
 
-def _jacobian(jac, t, y, ym, n_a, bc_jac_a, bc_jac_b, bc_jac_p):
-    """The banded Newton matrix in COO form (rows: bc_a, c_0.., bc_b; columns: y_0.., p)."""
-    n, m = y.shape
-    h = np.diff(t)
-    F = jac(y)  # (n, n, m)
-    Fm = jac(ym)  # (n, n, m-1)
-    I = np.eye(n)
-    Fk, Fk1 = F[:, :, :-1], F[:, :, 1:]
-    dym_dk = 0.5 * I[:, :, None] + h / 8 * Fk
-    dym_dk1 = 0.5 * I[:, :, None] - h / 8 * Fk1
-    FmA = np.einsum("ijk,jlk->ilk", Fm, dym_dk)
-    FmB = np.einsum("ijk,jlk->ilk", Fm, dym_dk1)
-    dc_dk = -I[:, :, None] - h / 6 * (Fk + 4 * FmA)
-    dc_dk1 = I[:, :, None] - h / 6 * (Fk1 + 4 * FmB)
-    rows, cols, vals = [], [], []
+_PATTERNS: dict = {}
+
+
+def _pattern(n: int, m: int, n_a: int, n_b: int, n_p: int):
+    """CSC structure of the Newton matrix and the map from our value order to CSC data order."""
+    key = (n, m, n_a, n_b, n_p)
+    if key in _PATTERNS:
+        return _PATTERNS[key]
     ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     k = np.arange(m - 1)
-    row0 = n_a + n * k  # first row of c_k
-    for block, col0 in ((dc_dk, n * k), (dc_dk1, n * (k + 1))):
-        rows.append((row0[None, None, :] + ii[:, :, None]).ravel())
-        cols.append((col0[None, None, :] + jj[:, :, None]).ravel())
-        vals.append(block.ravel())
-    ra, ca_ = np.nonzero(np.ones_like(bc_jac_a))
-    rows.append(ra)
-    cols.append(ca_)
-    vals.append(bc_jac_a.ravel())
-    n_b = bc_jac_b.shape[0]
+    row0 = n_a + n * k
+    rows, cols = [], []
+    for col0 in (n * k, n * (k + 1)):  # d c_k / d y_k, d c_k / d y_{k+1}; values ordered (k, i, j)
+        rows.append((row0[:, None, None] + ii[None]).ravel())
+        cols.append((col0[:, None, None] + jj[None]).ravel())
+    ra, ca_ = np.meshgrid(np.arange(n_a), np.arange(n), indexing="ij")
+    rows.append(ra.ravel())
+    cols.append(ca_.ravel())
     rb0 = n_a + n * (m - 1)
-    rb, cb = np.nonzero(np.ones_like(bc_jac_b))
-    rows.append(rb0 + rb)
-    cols.append(n * (m - 1) + cb)
-    vals.append(bc_jac_b.ravel())
-    n_p = bc_jac_p.shape[1]
+    rb, cb = np.meshgrid(np.arange(n_b), np.arange(n), indexing="ij")
+    rows.append(rb0 + rb.ravel())
+    cols.append(n * (m - 1) + cb.ravel())
     if n_p:
-        rp, cp = np.nonzero(np.ones_like(bc_jac_p))
-        rows.append(rb0 + rp)
-        cols.append(n * m + cp)
-        vals.append(bc_jac_p.ravel())
+        rp, cp = np.meshgrid(np.arange(n_b), np.arange(n_p), indexing="ij")
+        rows.append(rb0 + rp.ravel())
+        cols.append(n * m + cp.ravel())
     size = n * m + n_p
-    if rb0 + n_b != size:
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    order = np.lexsort((rows, cols))  # CSC: by column, then row
+    indptr = np.zeros(size + 1, dtype=np.int64)
+    np.add.at(indptr, cols + 1, 1)
+    indptr = np.cumsum(indptr)
+    _PATTERNS.clear()
+    _PATTERNS[key] = (rows[order].astype(np.int32), indptr, order, size)
+    return _PATTERNS[key]
+
+
+def _jacobian(jac, t, y, ym, n_a, bc_jac_a, bc_jac_b, bc_jac_p):
+    """The banded Newton matrix (rows: bc_a, c_0.., bc_b; columns: y_0.., p) as CSC."""
+    n, m = y.shape
+    h = np.diff(t)[:, None, None]
+    F = np.moveaxis(jac(y), 2, 0)  # (m, n, n)
+    Fm = np.moveaxis(jac(ym), 2, 0)  # (m-1, n, n)
+    I = np.eye(n)[None]
+    Fk, Fk1 = F[:-1], F[1:]
+    dc_dk = -I - h / 6 * (Fk + 4 * np.matmul(Fm, 0.5 * I + h / 8 * Fk))
+    dc_dk1 = I - h / 6 * (Fk1 + 4 * np.matmul(Fm, 0.5 * I - h / 8 * Fk1))
+    n_b, n_p = bc_jac_b.shape[0], bc_jac_p.shape[1]
+    indices, indptr, order, size = _pattern(n, m, n_a, n_b, n_p)
+    if n_a + n_b != n + n_p:
         raise ValueError(f"boundary conditions: {n_a + n_b} rows for {n + n_p} unknowns at the ends")
-    J = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size))
-    return J.tocsc()
+    vals = [dc_dk.ravel(), dc_dk1.ravel(), bc_jac_a.ravel(), bc_jac_b.ravel()]
+    if n_p:
+        vals.append(bc_jac_p.ravel())
+    data = np.concatenate(vals)[order]
+    return csc_matrix((data, indices, indptr), shape=(size, size))
 
 
 def solve_banded_bvp(

@@ -55,7 +55,7 @@ __all__ = ["Engine", "Seed", "IndirectOptions", "solve_indirect", "HamiltonianFu
 class Engine(enum.Enum):
     """Which collocation solver runs the TPBVP (both: 4th-order Lobatto IIIA)."""
 
-    AUTO = "auto"  # solve_bvp up to ``banded_above`` initial nodes, the banded Newton above
+    AUTO = "auto"  # solve_bvp up to ``banded_above`` unknowns on the initial mesh, the banded Newton above
     SOLVE_BVP = "solve_bvp"  # scipy's, with residual-controlled mesh refinement
     BANDED = "banded"  # ours: fixed frequency-sized mesh, block-banded LU (madl.ocp.banded)
 
@@ -89,7 +89,8 @@ class IndirectOptions:
         solve_bvp refines its mesh itself but its general sparse LU runs out
         of memory beyond ~10⁴ nodes of the full robot; the banded Newton uses
         a fixed mesh with ω_max·h <= ``banded_phase_per_interval``. AUTO picks
-        the banded one when the initial mesh has more than ``banded_above`` nodes.
+        the banded one when the initial mesh has more than ``banded_above``
+        unknowns (2·nx per node).
     """
 
     tol: float = 1e-6
@@ -103,7 +104,7 @@ class IndirectOptions:
     replay: bool = True
     verbose: int = 0
     engine: Engine = Engine.AUTO
-    banded_above: int = 4000
+    banded_above: int = 60_000
     banded_phase_per_interval: float = 0.25
 
 
@@ -346,7 +347,7 @@ def solve_indirect(
     n0 = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
     engine = options.engine
     if engine is Engine.AUTO:
-        engine = Engine.BANDED if n0 + 1 > options.banded_above else Engine.SOLVE_BVP
+        engine = Engine.BANDED if 2 * L.nx * (n0 + 1) > options.banded_above else Engine.SOLVE_BVP
     if engine is Engine.BANDED and options.intervals is None:
         # no mesh adaptation: a floor of 200 intervals for slow (rigid) dynamics
         n0 = intervals_for(spec.tf, omega_max, phase_per_interval=options.banded_phase_per_interval, minimum=200)
