@@ -112,7 +112,8 @@ def initial_guess(spec: OcpSpec, t: np.ndarray, guess: Trajectory | None = None)
 class _Transcription:
     """The NLP of one spec, scheme and mesh (built once, solved many times)."""
 
-    def __init__(self, spec: OcpSpec, options: DirectOptions, n: int):
+    def __init__(self, spec: OcpSpec, options: DirectOptions, n: int, payload_range: tuple[float, float] | None = None,
+                 effort_weight: float = 0.0):
         L = spec.layout
         self.spec, self.options, self.n = spec, options, n
         hs = options.scheme is Scheme.HERMITE_SIMPSON
@@ -122,13 +123,19 @@ class _Transcription:
         X = ca.MX.sym("X", L.nx, m)
         U = ca.MX.sym("U", L.nu, m)
         p = ca.MX.sym("p", 2)
+        self.payload_free = payload_range is not None
+        if self.payload_free:  # m_p becomes a decision variable; p[1] (J_p) stays a parameter
+            m_p = ca.MX.sym("m_p")
+            p_model = ca.vertcat(m_p, p[1])
+        else:
+            p_model = p
         f = spec.model.functions.f
         self.compile_time_s = 0.0
         if options.compile:
             start = time.perf_counter()
             f = compiled_with_derivatives(f)
             self.compile_time_s = time.perf_counter() - start
-        F = f.map(m)(X, U, ca.repmat(p, 1, m))
+        F = f.map(m)(X, U, ca.repmat(p_model, 1, m))
         xs, us = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
         Lfun = ca.Function("L", [xs, us], [spec.running_cost_sx(xs, us)])
         Lall = Lfun.map(m)(X, U)
@@ -149,6 +156,10 @@ class _Transcription:
             defects = [ca.vec(d)]
             self.defect_sizes = [L.nx * n]
         J = ca.dot(Lall, ca.DM(weights).T)
+        if self.payload_free:
+            # maximise m_p; a small effort term makes the torques unique (the maximum itself is
+            # then polished by a fixed-payload solve, see madl.payload.feasible)
+            J = -m_p + effort_weight * J
         groups = [("dynamics defects", sum(self.defect_sizes))]
         g = list(defects)
         phi = spec.functions()["Phi"](X[:, -1])
@@ -162,7 +173,7 @@ class _Transcription:
             groups.append(("motor bounds", L.nu * m))
         self.groups = groups
         self.weights = weights
-        w = ca.vertcat(ca.vec(X), ca.vec(U))
+        w = ca.vertcat(ca.vec(X), ca.vec(U), *([m_p] if self.payload_free else []))
         nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
         ipopt = {
             "ipopt.tol": options.tol,
@@ -177,6 +188,8 @@ class _Transcription:
         nw = w.shape[0]
         lbx, ubx = -np.inf * np.ones(nw), np.inf * np.ones(nw)
         lbx[: L.nx], ubx[: L.nx] = spec.x0, spec.x0  # x at t = 0 fixed
+        if self.payload_free:
+            lbx[-1], ubx[-1] = payload_range
         lbg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
         ubg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
         if self.bounded:
@@ -195,6 +208,8 @@ def solve_direct(
     guess: Trajectory | None = None,
     raise_on_failure: bool = False,
     progress: Callable[[str], None] | None = None,
+    payload_range: tuple[float, float] | None = None,
+    effort_weight: float = 1e-3,
     _cache: dict = {},  # noqa: B006 - per-process transcription cache keyed by (spec id, options, n)
 ) -> Trajectory:
     """Solve the spec by direct collocation.
@@ -213,6 +228,10 @@ def solve_direct(
         returning a failed Trajectory.
     progress
         Called with a one-line description of each stage (for a live display).
+    payload_range
+        (min, max) [kg]: make m_p a decision variable and *maximise* it, with
+        ``effort_weight``·J added to make the torques unique (the feasible
+        MADL, :mod:`madl.payload.feasible`). The result carries the m_p found.
 
     Returns
     -------
@@ -227,17 +246,19 @@ def solve_direct(
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,
-           options.tol, options.max_iter, options.compile, options.print_level, n)
+           options.tol, options.max_iter, options.compile, options.print_level, n, payload_range, effort_weight)
     say = progress or (lambda text: None)
     tr = _cache.get(key)
     if tr is None:
         say(f"building the NLP ({options.scheme.value}, {n} intervals)")
-        tr = _Transcription(spec, options, n)
+        tr = _Transcription(spec, options, n, payload_range, effort_weight)
         _cache.clear()  # keep one NLP per process: they are large
         _cache[key] = tr
     start = time.perf_counter()
     x_init, u_init = initial_guess(spec, tr.t, guess)
     w0 = np.concatenate([x_init.ravel(order="F"), u_init.ravel(order="F")])
+    if tr.payload_free:
+        w0 = np.append(w0, np.clip(spec.payload[0], *payload_range))
     say(f"IPOPT on {n} {options.scheme.value} intervals")
     sol = tr.solver(x0=w0, p=spec.payload, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
     stats = tr.solver.stats()
@@ -246,7 +267,9 @@ def solve_direct(
     g = np.array(sol["g"]).ravel()
     lam_g = np.array(sol["lam_g"]).ravel()
     X = w[: L.nx * tr.m].reshape(L.nx, tr.m, order="F")
-    U = w[L.nx * tr.m :].reshape(L.nu, tr.m, order="F")
+    U = w[L.nx * tr.m : (L.nx + L.nu) * tr.m].reshape(L.nu, tr.m, order="F")
+    if tr.payload_free:
+        spec = spec.with_payload(float(w[-1]), float(spec.payload[1]))
     nd = sum(tr.defect_sizes)
     # costate estimate from the (last) defect block's multipliers, at interval midpoints
     lam_blk = -lam_g[nd - tr.defect_sizes[-1] : nd].reshape(L.nx, tr.n, order="F")
@@ -271,7 +294,7 @@ def solve_direct(
         x=X,
         u=U,
         lam=lam,
-        cost=float(sol["f"]),
+        cost=float(sol["f"]) if not tr.payload_free else (float(sol["f"]) + float(w[-1])) / effort_weight,
         collocation_residual=collocation,
         converged=converged,
         status_if_failed=failed_status,

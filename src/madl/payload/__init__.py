@@ -1,0 +1,23 @@
+"""The maximum allowable dynamic load (MADL): touch searches and the feasible NLP."""
+
+from madl.payload.feasible import max_feasible_payload
+from madl.payload.search import (
+    Attempt,
+    Criterion,
+    PayloadResult,
+    SearchMethod,
+    search_bisection,
+    search_two_stage,
+    touch_evaluator,
+)
+
+__all__ = [
+    "Attempt",
+    "Criterion",
+    "PayloadResult",
+    "SearchMethod",
+    "search_bisection",
+    "search_two_stage",
+    "touch_evaluator",
+    "max_feasible_payload",
+]

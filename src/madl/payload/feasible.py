@@ -1,0 +1,67 @@
+"""The feasible MADL: the largest payload for which *some* trajectory meets the
+boundary conditions inside the motor envelopes.
+
+One direct NLP (Hermite–Simpson, :mod:`madl.ocp.direct`) with m_p as a
+decision variable, maximised, the envelopes as hard constraints and a small
+effort term (``effort_weight``·J) to make the torques unique. The NLP's
+m_p is then *polished*: a fixed-payload bounded direct solve at that payload
+(minimum effort inside the bounds) gives the reported trajectory, and it is
+replayed like every trajectory. This maximum is an upper bound on the touch
+payload (whose trajectory is one candidate of this NLP).
+"""
+
+from __future__ import annotations
+
+import time
+
+from madl.errors import InputError
+from madl.ocp.direct import DirectOptions, solve_direct
+from madl.payload.search import Attempt, Criterion, PayloadResult, SearchMethod
+
+__all__ = ["max_feasible_payload"]
+
+
+def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: float = 200.0,
+                         effort_weight: float = 1e-3, guess=None, polish_margin: float = 1e-4) -> PayloadResult:
+    """Maximise m_p subject to the dynamics, the boundary conditions and the motor envelopes.
+
+    Parameters
+    ----------
+    spec
+        The problem (its bounds are imposed whatever ``spec.impose_bounds`` says).
+    m_max
+        Upper limit of the search [kg].
+    effort_weight
+        Weight of the effort cost against m_p in the NLP.
+    polish_margin
+        Relative margin below the NLP's m_p for the polishing solve, so that
+        the polished trajectory is strictly inside the feasible set.
+    """
+    if spec.bounds is None:
+        raise InputError("actuators: the feasible criterion needs motor envelopes ([actuators] stall_torque, slope)")
+    start = time.perf_counter()
+    bounded = spec.with_bounds(True)
+    opts = options or DirectOptions()
+    nlp = solve_direct(bounded, opts, guess=guess, payload_range=(0.0, m_max), effort_weight=effort_weight)
+    attempts = [Attempt(payload_kg=nlp.payload_kg, max_torque_ratio=nlp.max_torque_ratio or float("inf"),
+                        converged=nlp.success, binding_actuator=nlp.binding_actuator,
+                        binding_time_s=nlp.binding_time_s, cost=nlp.cost, solve_time_s=nlp.solve_time_s,
+                        status=f"NLP: {nlp.status.value}", trajectory=nlp)]
+    if nlp.solver_stats.get("return_status") != "Solve_Succeeded":
+        return PayloadResult(None, Criterion.FEASIBLE, SearchMethod.NLP, 0.0, attempts, time.perf_counter() - start,
+                             False, f"the maximum-payload NLP failed: {nlp.message}", nlp)
+    m_found = nlp.payload_kg * (1.0 - polish_margin)
+    polished = solve_direct(bounded.with_payload(m_found), opts, guess=nlp)
+    attempts.append(Attempt(payload_kg=m_found, max_torque_ratio=polished.max_torque_ratio or float("inf"),
+                            converged=polished.success, binding_actuator=polished.binding_actuator,
+                            binding_time_s=polished.binding_time_s, cost=polished.cost,
+                            solve_time_s=polished.solve_time_s, status=polished.status.value, trajectory=polished))
+    wall = time.perf_counter() - start
+    if not polished.success:
+        return PayloadResult(None, Criterion.FEASIBLE, SearchMethod.NLP, nlp.payload_kg * polish_margin, attempts,
+                             wall, False, f"the NLP found {nlp.payload_kg:.4g} kg but the polishing solve failed: "
+                             f"{polished.message}", polished)
+    msg = (f"{m_found:.4g} kg (feasible, one NLP; NLP optimum {nlp.payload_kg:.5g} kg): {polished.binding_actuator} "
+           f"at {polished.max_torque_ratio:.3f} of its envelope at t = {polished.binding_time_s:.3f} s")
+    return PayloadResult(m_found, Criterion.FEASIBLE, SearchMethod.NLP, nlp.payload_kg * polish_margin, attempts,
+                         wall, True, msg, polished, notes={"nlp_payload_kg": nlp.payload_kg})

@@ -1,0 +1,271 @@
+"""The maximum allowable dynamic load: searches over the payload mass.
+
+Two criteria (issue 4):
+
+* **touch** (the seed paper's, section 3.1): the largest payload for which the
+  optimal trajectory of the chosen cost, solved *without* the motor bounds,
+  keeps every actuator inside its envelope U± = ±K1 − K2·ω (eq. 3.6) and
+  reaches the goal within ε (eq. 3.7). It depends on the cost's weights.
+* **feasible**: the largest payload for which *some* trajectory meets the
+  boundary conditions inside the envelopes — :func:`madl.payload.feasible.max_feasible_payload`.
+
+The touch payload is searched through an *evaluator*, m_p -> Attempt, so the
+search logic is testable on its own (a fixed trajectory gives torques affine in
+m_p and a touch payload known in closed form):
+
+* :func:`search_two_stage` — Fig. 3: raise m_p by ``step`` until a bound is
+  crossed or the accuracy is lost, then lower it by ``e`` until it is allowed.
+* :func:`search_bisection` — bracket by doubling steps, then regula falsi on
+  the largest torque ratio with a bisection safeguard, until the bracket is
+  narrower than ``e``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from madl.errors import InputError
+
+__all__ = ["Criterion", "SearchMethod", "Attempt", "PayloadResult", "search_two_stage", "search_bisection",
+           "touch_evaluator"]
+
+
+class Criterion(enum.Enum):
+    TOUCH = "touch"
+    FEASIBLE = "feasible"
+
+
+class SearchMethod(enum.Enum):
+    TWO_STAGE = "two-stage"
+    BISECTION = "bisection"
+    NLP = "nlp"  # the feasible criterion: one NLP with m_p as a variable
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One trajectory solve at one payload."""
+
+    payload_kg: float
+    max_torque_ratio: float  # inf when the solve failed
+    converged: bool  # the solver converged and the replay reached the goal within epsilon
+    binding_actuator: str | None = None
+    binding_time_s: float | None = None
+    cost: float = float("nan")
+    solve_time_s: float = 0.0
+    status: str = ""
+    trajectory: object | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def allowed(self) -> bool:
+        return self.converged and self.max_torque_ratio <= 1.0
+
+
+@dataclass(frozen=True)
+class PayloadResult:
+    """The maximum payload and how it was found.
+
+    Attributes
+    ----------
+    payload_max_kg
+        Largest allowed payload found (None when even the smallest one fails).
+    attempts
+        Every payload tried, in order.
+    trajectory
+        The trajectory at ``payload_max_kg``.
+    """
+
+    payload_max_kg: float | None
+    criterion: Criterion
+    search: SearchMethod
+    accuracy_kg: float
+    attempts: list[Attempt]
+    time_s: float
+    success: bool
+    message: str
+    trajectory: object | None = None
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def solves(self) -> int:
+        return len(self.attempts)
+
+    @property
+    def best(self) -> Attempt | None:
+        allowed = [a for a in self.attempts if a.allowed]
+        return max(allowed, key=lambda a: a.payload_kg) if allowed else None
+
+    def summary(self) -> dict:
+        best = self.best
+        return {
+            "payload_max_kg": self.payload_max_kg,
+            "criterion": self.criterion.value,
+            "search": self.search.value,
+            "accuracy_kg": self.accuracy_kg,
+            "binding_actuator": None if best is None else best.binding_actuator,
+            "binding_time_s": None if best is None else best.binding_time_s,
+            "max_torque_ratio": None if best is None else best.max_torque_ratio,
+            "solves": self.solves,
+            "time_s": self.time_s,
+            "success": self.success,
+            "message": self.message,
+            **self.notes,
+            "attempts": [
+                {"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged,
+                 "allowed": a.allowed, "cost": a.cost, "binding_actuator": a.binding_actuator,
+                 "binding_time_s": a.binding_time_s, "status": a.status, "solve_time_s": a.solve_time_s}
+                for a in self.attempts
+            ],
+        }
+
+
+Evaluator = Callable[[float, "Attempt | None"], Attempt]
+
+
+def _check(m_min: float, e: float, step: float, m_max: float) -> None:
+    for name, value in (("m_min", m_min), ("e", e), ("step", step), ("m_max", m_max)):
+        if not math.isfinite(value):
+            raise InputError(f"{name} = {value} kg: must be finite")
+    if m_min < 0:
+        raise InputError(f"m_min = {m_min} kg: must be >= 0")
+    if e <= 0 or step <= 0:
+        raise InputError(f"e = {e} kg, step = {step} kg: must be > 0")
+    if m_max <= m_min:
+        raise InputError(f"m_max = {m_max} kg: must be > m_min = {m_min} kg")
+
+
+def _nearest(attempts: list[Attempt], m: float) -> Attempt | None:
+    ok = [a for a in attempts if a.converged and a.trajectory is not None]
+    return min(ok, key=lambda a: abs(a.payload_kg - m)) if ok else None
+
+
+def _result(criterion, method, e, attempts, start, note="") -> PayloadResult:
+    allowed = [a for a in attempts if a.allowed]
+    wall = time.perf_counter() - start
+    if not allowed:
+        first = attempts[0]
+        why = "did not converge" if not first.converged else f"uses {first.max_torque_ratio:.3f} of an envelope"
+        return PayloadResult(None, criterion, method, e, attempts, wall, False,
+                             f"even the smallest payload {first.payload_kg:g} kg {why}", None)
+    best = max(allowed, key=lambda a: a.payload_kg)
+    msg = (f"{best.payload_kg:.4g} kg ({criterion.value}, {method.value}, accuracy {e:g} kg): "
+           f"{best.binding_actuator} at {best.max_torque_ratio:.3f} of its envelope at t = {best.binding_time_s:.3f} s"
+           + (f"; {note}" if note else ""))
+    return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, True, msg, best.trajectory)
+
+
+def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
+                     m_max: float = 200.0, progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
+    """The paper's two-stage search (Fig. 3).
+
+    Stage 1 raises m_p from ``m_min`` by ``step`` until a trajectory is not
+    allowed (a bound crossed or the accuracy ε lost). Stage 2 lowers m_p from
+    there by ``e`` until it is allowed again. Each solve is warm-started from
+    the nearest converged one.
+    """
+    _check(m_min, e, step, m_max)
+    start = time.perf_counter()
+    attempts: list[Attempt] = []
+
+    def run(m):
+        a = evaluate(m, _nearest(attempts, m))
+        attempts.append(a)
+        if progress:
+            progress(a, len(attempts))
+        return a
+
+    a = run(m_min)
+    if not a.allowed:
+        return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start)
+    m = m_min
+    while True:
+        m_next = m + step
+        if m_next > m_max:
+            return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start,
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound")
+        a = run(m_next)
+        if not a.allowed:
+            break
+        m = m_next
+    m_fail = m_next
+    m = m_fail - e
+    while m > m_fail - step + 1e-12:
+        if run(m).allowed:
+            break
+        m -= e
+    return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start)
+
+
+def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
+                     m_max: float = 200.0, progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
+    """Bracket the touch payload, then shrink the bracket below ``e``.
+
+    Bracketing doubles the step from ``m_min``. Inside the bracket, the next
+    payload is the regula-falsi root of (largest torque ratio − 1), kept at
+    least ``e``/2 from both ends. A failed solve at a payload counts as not
+    allowed with an unknown ratio, and the step falls back to bisection.
+    """
+    _check(m_min, e, step, m_max)
+    start = time.perf_counter()
+    attempts: list[Attempt] = []
+
+    def run(m):
+        a = evaluate(m, _nearest(attempts, m))
+        attempts.append(a)
+        if progress:
+            progress(a, len(attempts))
+        return a
+
+    lo = run(m_min)
+    if not lo.allowed:
+        return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start)
+    width = step
+    while True:
+        m = min(lo.payload_kg + width, m_max)
+        hi = run(m)
+        if not hi.allowed:
+            break
+        lo = hi
+        if m >= m_max:
+            return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound")
+        width *= 2
+    while hi.payload_kg - lo.payload_kg > e:
+        a, b = lo.payload_kg, hi.payload_kg
+        ra, rb = lo.max_torque_ratio, hi.max_torque_ratio
+        if hi.converged and np.isfinite(rb) and rb > ra:
+            m = a + (1.0 - ra) / (rb - ra) * (b - a)
+        else:
+            m = 0.5 * (a + b)
+        m = min(max(m, a + 0.5 * e), b - 0.5 * e) if b - a > e else 0.5 * (a + b)
+        trial = run(m)
+        if trial.allowed:
+            lo = trial
+        else:
+            hi = trial
+    return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start)
+
+
+def touch_evaluator(spec, method: str = "indirect", options=None) -> Evaluator:
+    """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio."""
+    from madl.ocp.direct import solve_direct
+    from madl.ocp.indirect import solve_indirect
+
+    if spec.bounds is None:
+        raise InputError("actuators: the touch criterion needs motor envelopes ([actuators] stall_torque, slope)")
+    solve = solve_indirect if method == "indirect" else solve_direct
+    base = spec.with_bounds(False)
+
+    def evaluate(m: float, near: Attempt | None) -> Attempt:
+        traj = solve(base.with_payload(m), options, guess=None if near is None else near.trajectory)
+        ratio = traj.max_torque_ratio if traj.success else float("inf")
+        return Attempt(payload_kg=float(m), max_torque_ratio=float(ratio), converged=traj.success,
+                       binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s,
+                       cost=traj.cost, solve_time_s=traj.solve_time_s, status=traj.status.value, trajectory=traj)
+
+    return evaluate

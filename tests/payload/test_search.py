@@ -1,0 +1,107 @@
+"""MADL searches against closed forms, and the touch <= feasible ordering.
+
+Along a fixed trajectory the torques are affine in the payload,
+τ(t) = a(t) + m_p·b(t) (the payload enters T linearly), so the touch payload
+is the smallest m_p >= 0 at which some |τ_i(t) + K2_i·ω_i(t)| reaches K1_i —
+known exactly. The searches must find it within ``e``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from madl.ocp.direct import DirectOptions
+from madl.ocp.indirect import IndirectOptions, solve_indirect
+from madl.payload import (Attempt, max_feasible_payload, search_bisection, search_two_stage,
+                          touch_evaluator)
+from tests.ocp.problems import link_spec, paper_spec
+
+E = 0.01
+
+
+def _affine_evaluator(spec, traj):
+    """Inverse dynamics along a fixed trajectory: τ(m) = S⁻¹(M(q, m)·v̇ − h(x, m)), exactly affine in m."""
+    model, L = spec.model, spec.layout
+    x, t = traj.x, traj.t
+    v = x[L.nq :]
+    vdot = np.gradient(v, t, axis=1)
+    S = np.array(model.functions.input_matrix(x[: L.nq, 0]))
+
+    def torques(m):
+        p = model.payload_vector(m)
+        tau = np.zeros((L.nu, t.size))
+        for k in range(t.size):
+            M = model.mass_matrix(x[: L.nq, k], p)
+            h = model.bias(x[:, k], p)
+            tau[:, k] = np.linalg.solve(S, M @ vdot[:, k] - h)
+        return tau
+
+    a = torques(0.0)
+    b = torques(1.0) - a
+    omega = x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+    c = spec.bounds.slope[:, None] * omega
+    K1 = spec.bounds.stall_torque[:, None]
+    # exact touch: smallest m >= 0 with |a + m b + c| = K1 somewhere
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots = np.concatenate([((K1 - a - c) / b).ravel(), ((-K1 - a - c) / b).ravel()])
+    exact = float(np.min(roots[(roots >= 0) & np.isfinite(roots)]))
+
+    def evaluate(m, near):
+        r = np.abs(a + m * b + c) / K1
+        i, k = np.unravel_index(int(np.argmax(r)), r.shape)
+        return Attempt(payload_kg=m, max_torque_ratio=float(r[i, k]), converged=True,
+                       binding_actuator=L.u_names[i], binding_time_s=float(t[k]))
+
+    return evaluate, exact
+
+
+@pytest.fixture(scope="module")
+def affine_case():
+    spec = paper_spec("rigid", modes=0, payload=0.5)
+    traj = solve_indirect(spec, IndirectOptions(compile=False))
+    return _affine_evaluator(spec, traj)
+
+
+@pytest.mark.parametrize("search", [search_two_stage, search_bisection])
+def test_searches_find_the_closed_form_touch_payload(affine_case, search):
+    evaluate, exact = affine_case
+    assert 1.0 < exact < 50.0
+    res = search(evaluate, m_min=0.5, step=1.0, e=E)
+    assert res.success
+    assert exact - E <= res.payload_max_kg <= exact + 1e-12  # allowed, and within e below the exact value
+
+
+def test_bisection_needs_at_most_a_third_of_the_two_stage_solves(affine_case):
+    evaluate, _ = affine_case
+    two = search_two_stage(evaluate, m_min=0.5, step=1.0, e=E)
+    bis = search_bisection(evaluate, m_min=0.5, step=1.0, e=E)
+    assert bis.solves * 3 <= two.solves, (bis.solves, two.solves)
+
+
+def test_touch_on_a_rigid_link_matches_its_closed_form_and_is_below_feasible():
+    """Rigid link, Θ = 1 rad in 1 s: τ(0) = 6(J0 + m)Θ/T² at ω = 0 binds first, so m* = K1/6 − J0 = 20/6 − 1."""
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0)
+    evaluate = touch_evaluator(spec, "indirect", IndirectOptions(compile=False))
+    touch = search_bisection(evaluate, m_min=0.5, step=1.0, e=E)
+    assert touch.success and abs(touch.payload_max_kg - (20 / 6 - 1)) <= E
+    traj = touch.trajectory
+    assert traj.replay.h <= spec.epsilon and traj.max_torque_ratio <= 1.0
+    assert traj.max_torque_ratio > 1.0 - 0.01  # it touches the bound
+    feasible = max_feasible_payload(spec, DirectOptions(intervals=100, compile=False))
+    assert feasible.success, feasible.message
+    assert feasible.payload_max_kg >= touch.payload_max_kg
+    ft = feasible.trajectory
+    assert ft.replay.h <= spec.epsilon and ft.max_torque_ratio <= 1.0 + 1e-6
+
+
+@pytest.mark.parametrize("change", [{"tf": 1.2}, {"stall": 25.0}])
+def test_maximum_payload_grows_with_time_and_stall_torque(change):
+    base = dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0)
+    out = []
+    for kw in (base, {**base, **change}):
+        spec = link_spec(**kw)
+        touch = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions(compile=False)), e=E)
+        feas = max_feasible_payload(spec, DirectOptions(intervals=60, compile=False, replay=False))
+        out.append((touch.payload_max_kg, feas.payload_max_kg))
+    assert out[1][0] > out[0][0] and out[1][1] > out[0][1], out
