@@ -412,6 +412,141 @@ def solve(
         raise typer.Exit(code=1)
 
 
+def _scan_figure(attempts, out_dir: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    pts = sorted((a.payload_kg, a.max_torque_ratio) for a in attempts if np.isfinite(a.max_torque_ratio))
+    if pts:
+        ax.plot(*zip(*pts), "o-", color="tab:blue", label="largest torque ratio")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="envelope")
+    ax.set_xlabel("payload m_p [kg]")
+    ax.set_ylabel("max |u + K2·ω| / K1")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.savefig(out_dir / "payload_scan.png", dpi=120)
+    plt.close(fig)
+    return "payload_scan.png"
+
+
+@app.command()
+def payload(
+    config: str = typer.Argument(..., help="config file or bundled example name"),
+    criterion: str = typer.Option("touch", "--criterion", help="touch (the paper's: unbounded optimum stays inside the envelopes) or feasible (some trajectory does)"),
+    search: str = typer.Option("bisection", "--search", help="two-stage (the paper's Fig. 3) or bisection (for touch)"),
+    method: str = typer.Option("indirect", "--method", help="trajectory solver of the touch searches: indirect or direct"),
+    link_model: Optional[str] = typer.Option(None, "--link-model", help=LINK_MODEL_HELP),
+    m_min: float = typer.Option(0.5, "--m-min", help="smallest payload tried [kg] (the paper's mp_min)"),
+    step: float = typer.Option(1.0, "--step", help="first-stage / bracketing step [kg]"),
+    accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the maximum payload [kg] (the paper's e)"),
+    m_max: float = typer.Option(200.0, "--m-max", help="largest payload considered [kg]"),
+    scan: bool = typer.Option(False, "--scan", help="first solve a grid of payloads and plot the largest torque ratio against payload"),
+    scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
+    compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
+) -> None:
+    """Maximum allowable dynamic load of the config's task.
+
+    touch: the largest payload whose optimal trajectory (bounds not imposed)
+    keeps every motor inside U± = ±K1 − K2·ω and reaches the goal; it depends
+    on the cost weights. feasible: the largest payload some trajectory can
+    carry inside the envelopes (one NLP with the payload as a variable).
+
+    Example: madl payload paper-case1 --link-model rigid --criterion touch --search bisection --json
+    """
+    from madl.ocp.problem import build_spec
+    from madl.payload import (Criterion, SearchMethod, max_feasible_payload, search_bisection,
+                              search_two_stage, touch_evaluator)
+
+    try:
+        crit = Criterion(criterion)
+    except ValueError:
+        err.print(f"[bold red]error:[/] --criterion {criterion!r}: must be touch or feasible")
+        raise typer.Exit(code=2)
+    if search not in ("two-stage", "bisection"):
+        err.print(f"[bold red]error:[/] --search {search!r}: must be two-stage or bisection")
+        raise typer.Exit(code=2)
+    if method not in ("indirect", "direct"):
+        err.print(f"[bold red]error:[/] --method {method!r}: must be indirect or direct")
+        raise typer.Exit(code=2)
+    try:
+        model = _build(config, link_model)
+        spec = build_spec(model, impose_bounds=False)
+        scan_attempts = []
+        with err.status("MADL …") as status:
+            def progress(attempt, n):
+                status.update(f"{crit.value}: {n} solves; last {attempt.payload_kg:.4g} kg, "
+                              f"torque ratio {attempt.max_torque_ratio:.3f}" + ("" if attempt.converged else " (not converged)"))
+
+            if crit is Criterion.TOUCH:
+                evaluate = touch_evaluator(spec, method, _solver_options(method, None, compile_))
+                if scan:
+                    for m in np.linspace(m_min, scan_max, 8):
+                        attempt = evaluate(float(m), scan_attempts[-1] if scan_attempts else None)
+                        scan_attempts.append(attempt)
+                        progress(attempt, len(scan_attempts))
+                runner = search_two_stage if search == "two-stage" else search_bisection
+                result = runner(evaluate, m_min=m_min, step=step, e=accuracy, m_max=m_max, progress=progress)
+            else:
+                status.update("feasible: maximising the payload in one NLP …")
+                from madl.ocp.direct import DirectOptions
+
+                result = max_feasible_payload(spec, DirectOptions(compile=compile_), m_max=m_max)
+    except MadlError as exc:
+        _fail(exc)
+    summary = result.summary()
+    summary["config"] = model.config.name if model.config else config
+    summary["link_model"] = model.link_model.value
+    summary["cost_preset"] = spec.weights.preset
+    if crit is Criterion.TOUCH:
+        summary["note"] = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without "
+                           "the bounds, is what must stay inside them")
+    if scan_attempts:
+        summary["scan"] = [{"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged}
+                           for a in scan_attempts]
+    if out_dir is not None:
+        from madl.io.timeseries import write_timeseries
+        from madl.ocp.solution import save_trajectory
+
+        out_dir.mkdir(parents=True, exist_ok=True)
+        rows = result.attempts
+        write_timeseries(out_dir / "payload_attempts.csv", [
+            ("payload", "kg", np.array([a.payload_kg for a in rows])),
+            ("max_torque_ratio", "", np.array([min(a.max_torque_ratio, 1e300) for a in rows])),
+            ("converged", "", np.array([float(a.converged) for a in rows])),
+            ("allowed", "", np.array([float(a.allowed) for a in rows])),
+            ("cost", "", np.array([a.cost for a in rows])),
+        ])
+        files = ["summary.json", "payload_attempts.csv"]
+        if scan_attempts:
+            files.append(_scan_figure(scan_attempts + list(rows), out_dir))
+        if result.trajectory is not None:
+            save_trajectory(result.trajectory, out_dir, extra={"payload_study": summary})
+            files += ["trajectory.csv"] + _save_figures(model, result.trajectory, out_dir,
+                                                        f"{summary['config']} at {summary['payload_max_kg']:.4g} kg ({crit.value})")
+        else:
+            (out_dir / "summary.json").write_text(json.dumps({"payload_study": summary}, indent=2, default=str) + "\n")
+        summary["files"] = files
+        summary["out_dir"] = str(out_dir)
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        table = Table("quantity", "value", title=f"{summary['config']}: maximum allowable dynamic load")
+        for key in ("payload_max_kg", "criterion", "search", "accuracy_kg", "binding_actuator", "binding_time_s",
+                    "max_torque_ratio", "solves", "time_s", "success"):
+            value = summary.get(key)
+            table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+        out.print(table)
+        out.print(summary["message"], markup=False, highlight=False)
+    if not result.success:
+        err.print(f"[bold red]error:[/] {result.message}", markup=True, highlight=False)
+        raise typer.Exit(code=1)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

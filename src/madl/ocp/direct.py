@@ -242,7 +242,8 @@ def solve_direct(
     options = options or DirectOptions()
     L = spec.layout
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
-    n = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
+    # at least 100 intervals: slow (rigid) dynamics still need a replay-accurate control interpolant
+    n = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval, minimum=100)
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,

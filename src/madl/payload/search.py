@@ -63,7 +63,8 @@ class Attempt:
 
     @property
     def allowed(self) -> bool:
-        return self.converged and self.max_torque_ratio <= 1.0
+        # 1e-6: a hard-bounded NLP meets its bounds to IPOPT's tolerance, not exactly
+        return self.converged and self.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,8 @@ class PayloadResult:
             ],
         }
 
+
+RATIO_TOLERANCE = 1e-6
 
 Evaluator = Callable[[float, "Attempt | None"], Attempt]
 
