@@ -147,6 +147,19 @@ def _nearest(attempts: list[Attempt], m: float) -> Attempt | None:
     return min(ok, key=lambda a: abs(a.payload_kg - m)) if ok else None
 
 
+def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress) -> Callable[[float], Attempt]:
+    """m -> Attempt: evaluate warm-started from the nearest converged attempt, and record it."""
+
+    def run(m: float) -> Attempt:
+        a = evaluate(m, _nearest(attempts, m))
+        attempts.append(a)
+        if progress:
+            progress(a, len(attempts))
+        return a
+
+    return run
+
+
 def _result(criterion, method, e, attempts, start, note="") -> PayloadResult:
     allowed = [a for a in attempts if a.allowed]
     wall = time.perf_counter() - start
@@ -174,13 +187,7 @@ def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     _check(m_min, e, step, m_max)
     start = time.perf_counter()
     attempts: list[Attempt] = []
-
-    def run(m):
-        a = evaluate(m, _nearest(attempts, m))
-        attempts.append(a)
-        if progress:
-            progress(a, len(attempts))
-        return a
+    run = _recorder(evaluate, attempts, progress)
 
     a = run(m_min)
     if not a.allowed:
@@ -216,13 +223,7 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     _check(m_min, e, step, m_max)
     start = time.perf_counter()
     attempts: list[Attempt] = []
-
-    def run(m):
-        a = evaluate(m, _nearest(attempts, m))
-        attempts.append(a)
-        if progress:
-            progress(a, len(attempts))
-        return a
+    run = _recorder(evaluate, attempts, progress)
 
     lo = run(m_min)
     if not lo.allowed:

@@ -36,6 +36,13 @@ def _items(models, trajs, labels):
     return list(zip(models, trajs, labels))
 
 
+def _style(ax, ylabel: str, xlabel: str = "t [s]") -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def _color(label: str, k: int) -> str:
     return COLORS.get(label, f"C{k}")
 
@@ -94,13 +101,9 @@ def angles_figure(models, trajs, labels=None, title: str = ""):
         if mobile:
             for j, name in enumerate(L.q_names[L.q_wheels]):
                 axes[0, 1].plot(traj.t, traj.x[L.q_wheels][j], color=c, ls=["-", "--"][j], label=f"{name} ({label})")
-    axes[0, 0].set_ylabel("joint angle [rad]")
+    _style(axes[0, 0], "joint angle [rad]")
     if mobile:
-        axes[0, 1].set_ylabel("wheel angle [rad]")
-    for ax in axes[0]:
-        ax.set_xlabel("t [s]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _style(axes[0, 1], "wheel angle [rad]")
     fig.suptitle(title or "optimal angular positions")
     return fig
 
@@ -124,10 +127,7 @@ def torques_figure(models, trajs, labels=None, title: str = ""):
         if i >= nu:
             ax.set_visible(False)
             continue
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("torque [N·m]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _style(ax, "torque [N·m]")
     fig.suptitle(title or "torques and their speed-dependent bounds (dashed)")
     return fig
 
@@ -143,10 +143,7 @@ def deflection_figure(models, trajs, labels=None, title: str = ""):
             axes[0, i].plot(traj.t, d[i] * 1e3, color=_color(label, k), lw=1.0, label=label)
     for i, ax in enumerate(axes[0]):
         ax.set_title(f"link {i + 1}")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("tip deflection [mm]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _style(ax, "tip deflection [mm]")
     fig.suptitle(title or "flexural deflections")
     return fig
 
