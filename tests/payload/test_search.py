@@ -105,3 +105,18 @@ def test_maximum_payload_grows_with_time_and_stall_torque(change):
         feas = max_feasible_payload(spec, DirectOptions(intervals=60, compile=False, replay=False))
         out.append((touch.payload_max_kg, feas.payload_max_kg))
     assert out[1][0] > out[0][0] and out[1][1] > out[0][1], out
+
+
+def test_a_search_stopped_by_a_failed_solve_says_so(affine_case):
+    evaluate, exact = affine_case
+
+    def flaky(m, near):  # the solver fails above half the touch payload
+        a = evaluate(m, near)
+        if m > exact / 2:
+            return Attempt(payload_kg=m, max_torque_ratio=float("inf"), converged=False, status="not_converged")
+        return a
+
+    res = search_bisection(flaky, m_min=0.5, step=1.0, e=E)
+    assert res.payload_max_kg <= exact / 2
+    assert res.summary()["limited_by"] == "failed_solve"
+    assert "not by a bound" in res.message

@@ -547,6 +547,167 @@ def payload(
         raise typer.Exit(code=1)
 
 
+def _parse_link_models(text: str) -> list[LinkModel]:
+    models = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            models.append(LinkModel(part))
+        except ValueError:
+            raise typer.BadParameter(f"{part!r}: must be rigid, linear or nonlinear", param_hint="--link-models")
+    return models
+
+
+def _compare_output(cfg, rows, out_dir: Optional[Path], title: str) -> dict:
+    from madl.plots.trajectory import trajectory_figures
+
+    summary = {"config": cfg.name, "rows": [r.summary() for r in rows]}
+    if out_dir is not None:
+        import matplotlib.pyplot as plt
+
+        from madl.ocp.solution import save_trajectory
+
+        out_dir.mkdir(parents=True, exist_ok=True)
+        done = [r for r in rows if r.touch.trajectory is not None]
+        if done:
+            figs = trajectory_figures([r.model for r in done], [r.touch.trajectory for r in done],
+                                      [r.link_model for r in done], title=title)
+            for stem, fig in figs.items():
+                fig.savefig(out_dir / f"{stem}.png", dpi=120)
+                plt.close(fig)
+            summary["figures"] = [f"{stem}.png" for stem in figs]
+        for r in done:
+            save_trajectory(r.touch.trajectory, out_dir / f"touch-{r.link_model}", extra={"payload_study": r.touch.summary()})
+            if r.feasible is not None and r.feasible.trajectory is not None:
+                save_trajectory(r.feasible.trajectory, out_dir / f"feasible-{r.link_model}",
+                                extra={"payload_study": r.feasible.summary()})
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+        summary["out_dir"] = str(out_dir)
+    return summary
+
+
+def _compare_table(summary: dict, title: str) -> Table:
+    table = Table("link model", "touch MADL [kg]", "binding", "cost at MADL", "peak ratio", "peak tip defl. [mm]",
+                  "feasible MADL [kg]", "solves", "time [s]", title=title)
+
+    def fmt(v, spec=".4g"):
+        return "—" if v is None else format(v, spec)
+
+    for r in summary["rows"]:
+        binding = "—" if r["touch_binding_actuator"] is None else f"{r['touch_binding_actuator']} @ {r['touch_binding_time_s']:.2f} s"
+        if r.get("touch_limited_by") == "failed_solve":
+            binding = "failed solve above (not a bound)"
+        table.add_row(r["link_model"], fmt(r["touch_kg"]), binding, fmt(r["cost_at_touch"]), fmt(r["peak_torque_ratio"], ".3f"),
+                      fmt(None if r["peak_tip_deflection_m"] is None else 1e3 * r["peak_tip_deflection_m"], ".3g"),
+                      fmt(r["feasible_kg"]), str(r["touch_solves"]), f"{r['touch_time_s']:.1f}")
+    return table
+
+
+@app.command()
+def compare(
+    config: str = typer.Argument(..., help="config file or bundled example name"),
+    link_models: str = typer.Option("rigid,linear,nonlinear", "--link-models", help="comma-separated link models"),
+    feasible: bool = typer.Option(False, "--feasible/--no-feasible", help="also the feasible MADL (one direct NLP per model; slow for flexible links)"),
+    accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the touch MADL [kg]"),
+    modes: Optional[int] = typer.Option(None, "--modes", help="override the assumed modes per link (e.g. 1 for a quick study)"),
+    compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, overlaid figures and each model's trajectory"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
+) -> None:
+    """The MADL of one task for several link models, in one table with overlaid figures.
+
+    Example: madl compare paper-case1 --link-models rigid,nonlinear --modes 1 --out results/compare
+    """
+    from madl.studies import compare_link_models
+
+    models = _parse_link_models(link_models)
+    try:
+        cfg = _with_modes(load_config(config), modes)
+        with err.status("comparing …") as status:
+            rows = compare_link_models(cfg, models, feasible=feasible, e=accuracy, compile=compile_,
+                                       progress=lambda text: status.update(text + " …"))
+    except MadlError as exc:
+        _fail(exc)
+    summary = _compare_output(cfg, rows, out_dir, f"{cfg.name}: touch MADL per link model")
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        out.print(_compare_table(summary, f"{cfg.name}: maximum allowable dynamic load"))
+    if not all(r["success"] for r in summary["rows"]):
+        err.print("[bold red]error:[/] at least one study failed (see the table)")
+        raise typer.Exit(code=1)
+
+
+STUDIES = {
+    "paper-case1": "case study 1 (section 4.1): minimum effort, MADL for rigid, linear and nonlinear links",
+}
+
+
+@app.command()
+def run(
+    name: str = typer.Argument(..., help="a bundled case study: " + ", ".join(STUDIES)),
+    link_models: str = typer.Option("rigid,linear,nonlinear", "--link-models", help="comma-separated link models"),
+    modes: Optional[int] = typer.Option(None, "--modes", help="override the assumed modes per link (1: minutes; the bundled 2: much longer)"),
+    feasible: str = typer.Option("rigid", "--feasible", help="link models that also get the feasible MADL (comma-separated, 'all' or 'none')"),
+    accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the touch MADL [kg] (the paper's e = 0.1)"),
+    compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="result folder (default results/NAME)"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
+) -> None:
+    """Run one of the paper's case studies and write its table and figures.
+
+    paper-case1: the touch MADL (bisection) of the minimum-effort task for each
+    link model, the feasible MADL where asked, and figures like the paper's
+    Fig. 5b (paths), 6 (angles) and 7 (torques at the maximum payload against
+    their bounds).
+
+    Example: madl run paper-case1 --modes 1 --out results/paper-case1
+    """
+    from madl.studies import compare_link_models
+
+    if name not in STUDIES:
+        err.print(f"[bold red]error:[/] {name!r}: no bundled study; available: " + ", ".join(STUDIES))
+        raise typer.Exit(code=1)
+    models = _parse_link_models(link_models)
+    if feasible == "all":
+        feas = list(models)
+    elif feasible == "none":
+        feas = []
+    else:
+        feas = _parse_link_models(feasible)
+    out_dir = out_dir or Path("results") / name
+    try:
+        cfg = _with_modes(load_config(name), modes)
+        with err.status(f"{name} …") as status:
+            rows = compare_link_models(cfg, models, feasible=feas, e=accuracy, compile=compile_,
+                                       progress=lambda text: status.update(text + " …"))
+    except MadlError as exc:
+        _fail(exc)
+    summary = _compare_output(cfg, rows, out_dir, f"{name}: trajectories at the touch MADL")
+    summary["study"] = STUDIES[name]
+    summary["modes_per_link"] = [link.modes for link in cfg.arm.links]
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        out.print(_compare_table(summary, f"{name}: maximum allowable dynamic load"))
+        out.print(f"written to {out_dir}/", markup=False, highlight=False)
+    if not all(r["success"] for r in summary["rows"]):
+        err.print("[bold red]error:[/] at least one study failed (see the table)")
+        raise typer.Exit(code=1)
+
+
+def _with_modes(cfg, modes: Optional[int]):
+    if modes is None:
+        return cfg
+    from madl.config.load import config_to_dict, parse_config
+
+    data = config_to_dict(cfg)
+    for link in data["arm"]["links"]:
+        link["modes"] = modes
+    return parse_config(data)
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

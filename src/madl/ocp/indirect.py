@@ -74,11 +74,14 @@ class IndirectOptions:
     Attributes
     ----------
     tol
-        solve_bvp's relative collocation tolerance.
+        Relative collocation tolerance. 1e-3 by default: on paper case 1 (1 mode per
+        link) it gives the cost of 1e-6 to 4e-8 with a ninth of the nodes, and the
+        replay checks the accuracy that matters.
     intervals
         Initial uniform mesh; None sizes it from the highest rest frequency.
     max_nodes
-        solve_bvp's limit on mesh nodes.
+        solve_bvp's limit on mesh nodes; None: 600,000 unknowns (2·nx per node), beyond
+        which its sparse LU of the full robot runs out of memory.
     seed, seed_intervals
         Default seeding (coarse direct solve on ``seed_intervals`` trapezoidal intervals).
     saturation_widths
@@ -93,10 +96,10 @@ class IndirectOptions:
         unknowns (2·nx per node).
     """
 
-    tol: float = 1e-6
+    tol: float = 1e-3
     intervals: int | None = None
     phase_per_interval: float = DEFAULT_PHASE_PER_INTERVAL
-    max_nodes: int = 200_000
+    max_nodes: int | None = None
     seed: Seed = Seed.DIRECT
     seed_intervals: int = 20
     saturation_widths: tuple[float, ...] = (0.1, 0.03, 0.01, 0.003, 0.001)
@@ -302,10 +305,19 @@ def _run_bvp(spec, fns, t, y, nu, s, options, engine):
             lambda yy: fun_jac(None, yy)[0] if k else fun_jac(None, yy),
             bc_a, bc_b, t, y, nu if k else None, tol=options.tol,
         )
-    kwargs = dict(fun_jac=fun_jac, bc_jac=bc_jac, tol=options.tol, max_nodes=options.max_nodes, verbose=options.verbose)
-    if k:
-        return solve_bvp(fun, bc, t, y, p=nu, **kwargs)
-    return solve_bvp(fun, bc, t, y, **kwargs)
+    max_nodes = options.max_nodes or max(1000, 600_000 // n)
+    kwargs = dict(fun_jac=fun_jac, bc_jac=bc_jac, tol=options.tol, max_nodes=max_nodes, verbose=options.verbose)
+    try:
+        if k:
+            return solve_bvp(fun, bc, t, y, p=nu, **kwargs)
+        return solve_bvp(fun, bc, t, y, **kwargs)
+    except MemoryError:
+        from madl.ocp.banded import BandedResult
+
+        return BandedResult(x=t, y=y, p=nu if k else None, sol=lambda tt: np.vstack([np.interp(tt, t, row) for row in y]),
+                            status=4, message=f"solve_bvp ran out of memory (n = {n} equations); "
+                            "use IndirectOptions(engine=Engine.BANDED)", success=False, niter=0,
+                            rms_residuals=np.full(max(t.size - 1, 1), np.inf))
 
 
 def solve_indirect(

@@ -169,10 +169,18 @@ def _result(criterion, method, e, attempts, start, note="") -> PayloadResult:
         return PayloadResult(None, criterion, method, e, attempts, wall, False,
                              f"even the smallest payload {first.payload_kg:g} kg {why}", None)
     best = max(allowed, key=lambda a: a.payload_kg)
+    above = [a for a in attempts if a.payload_kg > best.payload_kg and not a.allowed]
+    stop = min(above, key=lambda a: a.payload_kg) if above else None
+    notes = {"limited_by": "bound"}
+    if stop is not None and not stop.converged:
+        # the paper counts a lost accuracy as the limit too, but the user must see it was not a bound
+        notes = {"limited_by": "failed_solve", "failed_at_kg": stop.payload_kg, "failed_status": stop.status}
+        note = (f"limited by a failed trajectory solve at {stop.payload_kg:.4g} kg ({stop.status}), not by a bound: "
+                f"the largest torque ratio at the maximum is only {best.max_torque_ratio:.3f}" + (f"; {note}" if note else ""))
     msg = (f"{best.payload_kg:.4g} kg ({criterion.value}, {method.value}, accuracy {e:g} kg): "
            f"{best.binding_actuator} at {best.max_torque_ratio:.3f} of its envelope at t = {best.binding_time_s:.3f} s"
            + (f"; {note}" if note else ""))
-    return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, True, msg, best.trajectory)
+    return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, True, msg, best.trajectory, notes=notes)
 
 
 def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,

@@ -138,6 +138,8 @@ def deflection_figure(models, trajs, labels=None, title: str = ""):
     n = items[0][0].layout.n_links
     fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 3.6), constrained_layout=True, squeeze=False)
     for k, (model, traj, label) in enumerate(items):
+        if not model.layout.n_flex:
+            continue  # rigid links: nothing to draw
         d = tip_deflections(model, traj)
         for i in range(n):
             axes[0, i].plot(traj.t, d[i] * 1e3, color=_color(label, k), lw=1.0, label=label)
@@ -156,6 +158,6 @@ def trajectory_figures(models, trajs, labels=None, title: str = "", obstacles=()
         "torques": torques_figure(models, trajs, labels, title),
     }
     items = _items(models, trajs, labels)
-    if items[0][0].layout.n_flex:
+    if any(model.layout.n_flex for model, _, _ in items):
         figs["deflection"] = deflection_figure(models, trajs, labels, title)
     return figs

@@ -1,0 +1,87 @@
+"""One MADL study per link model, side by side (``madl compare``, ``madl run``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from madl.config.schema import LinkModel, RobotConfig
+from madl.model.model import Model, build_model
+from madl.ocp.indirect import IndirectOptions
+from madl.ocp.problem import build_spec
+from madl.payload import Criterion, PayloadResult, max_feasible_payload, search_bisection, touch_evaluator
+from madl.plots.trajectory import tip_deflections
+
+__all__ = ["ModelRow", "compare_link_models"]
+
+
+@dataclass(frozen=True)
+class ModelRow:
+    """The MADL study of one link model."""
+
+    link_model: str
+    model: Model
+    touch: PayloadResult
+    feasible: PayloadResult | None
+
+    def summary(self) -> dict:
+        traj = self.touch.trajectory
+        defl = None
+        if traj is not None and self.model.layout.n_flex:
+            defl = float(np.max(np.abs(tip_deflections(self.model, traj))))
+        return {
+            "link_model": self.link_model,
+            "touch_kg": self.touch.payload_max_kg,
+            "touch_binding_actuator": self.touch.summary()["binding_actuator"],
+            "touch_binding_time_s": self.touch.summary()["binding_time_s"],
+            "touch_limited_by": self.touch.notes.get("limited_by"),
+            "touch_message": self.touch.message,
+            "touch_solves": self.touch.solves,
+            "touch_time_s": self.touch.time_s,
+            "cost_at_touch": None if traj is None else traj.cost,
+            "peak_torque_ratio": None if traj is None else traj.max_torque_ratio,
+            "peak_tip_deflection_m": defl,
+            "feasible_kg": None if self.feasible is None else self.feasible.payload_max_kg,
+            "feasible_time_s": None if self.feasible is None else self.feasible.time_s,
+            "success": self.touch.success and (self.feasible is None or self.feasible.success),
+        }
+
+
+def compare_link_models(
+    config: RobotConfig,
+    link_models: list[LinkModel],
+    *,
+    feasible: bool | list[LinkModel] = False,
+    e: float = 0.1,
+    m_min: float = 0.5,
+    step: float = 1.0,
+    compile: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> list[ModelRow]:
+    """Touch MADL (bisection, indirect solves) for each link model, and the feasible MADL where asked.
+
+    The flexible models' first solve is seeded from the previous model's
+    touch trajectory when its state has the same size (rigid -> rigid), else
+    from the default coarse direct solve.
+    """
+    say = progress or (lambda text: None)
+    rows = []
+    for lm in link_models:
+        model = build_model(config, lm)
+        spec = build_spec(model, impose_bounds=False)
+        evaluate = touch_evaluator(spec, "indirect", IndirectOptions(compile=compile))
+
+        def report(attempt, n, lm=lm):
+            say(f"{lm.value}: touch, {n} solves, last {attempt.payload_kg:.4g} kg at ratio {attempt.max_torque_ratio:.3f}")
+
+        touch = search_bisection(evaluate, m_min=m_min, step=step, e=e, progress=report)
+        feas = None
+        if feasible is True or (isinstance(feasible, list) and lm in feasible):
+            say(f"{lm.value}: feasible NLP")
+            from madl.ocp.direct import DirectOptions
+
+            feas = max_feasible_payload(spec, DirectOptions(compile=compile))
+        rows.append(ModelRow(lm.value, model, touch, feas))
+    return rows

@@ -1,0 +1,48 @@
+"""`madl compare` and `madl run`: the table's numbers, the folder, and errors."""
+
+from __future__ import annotations
+
+import json
+
+from typer.testing import CliRunner
+
+from madl.cli.app import app
+from madl.ocp.solution import load_trajectory
+from tests.ocp.problems import link_dict
+
+runner = CliRunner()
+
+
+def test_compare_rigid_and_linear_links(tmp_path):
+    cfg = tmp_path / "link.json"
+    cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0, modes=1, EI=60.0)))
+    out = tmp_path / "cmp"
+    res = runner.invoke(app, ["compare", str(cfg), "--link-models", "rigid,linear", "--feasible", "--accuracy", "0.02",
+                              "--no-compile", "--json", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = {r["link_model"]: r for r in json.loads(res.stdout)["rows"]}
+    assert abs(rows["rigid"]["touch_kg"] - (20 / 6 - 1)) <= 0.02  # closed form of tests/payload
+    for r in rows.values():
+        assert r["feasible_kg"] >= r["touch_kg"]
+        assert r["peak_torque_ratio"] <= 1.0 + 1e-6
+    assert rows["linear"]["peak_tip_deflection_m"] > 0
+    assert (out / "torques.png").is_file() and (out / "deflection.png").is_file()
+    back = load_trajectory(out / "touch-linear")
+    assert abs(back.payload_kg - rows["linear"]["touch_kg"]) < 1e-12
+
+
+def test_run_paper_case1_rigid(tmp_path):
+    out = tmp_path / "case1"
+    res = runner.invoke(app, ["run", "paper-case1", "--link-models", "rigid", "--feasible", "none", "--no-compile",
+                              "--json", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    row = data["rows"][0]
+    assert row["link_model"] == "rigid" and 5.0 < row["touch_kg"] < 12.0
+    assert (out / "summary.json").is_file() and (out / "path.png").is_file()
+
+
+def test_run_unknown_study_lists_the_available_ones():
+    res = runner.invoke(app, ["run", "paper-case9"])
+    assert res.exit_code == 1
+    assert "paper-case1" in res.stderr
