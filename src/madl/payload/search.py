@@ -274,10 +274,18 @@ def touch_evaluator(spec, method: str = "indirect", options=None) -> Evaluator:
     base = spec.with_bounds(False)
 
     def evaluate(m: float, near: Attempt | None) -> Attempt:
-        traj = solve(base.with_payload(m), options, guess=None if near is None else near.trajectory)
+        spec_m = base.with_payload(m)
+        traj = solve(spec_m, options, guess=None if near is None else near.trajectory)
+        status, spent = traj.status.value, traj.solve_time_s
+        if not traj.success and near is not None:
+            # a warm start from a distant payload can leave Newton's basin; the default seed is
+            # tried next, and the attempt says so (measured: linear links, 0.5 -> 1.5 kg)
+            traj = solve(spec_m, options)
+            spent += traj.solve_time_s
+            status = f"{traj.status.value} (default seed, after the warm start from {near.payload_kg:.4g} kg failed)"
         ratio = traj.max_torque_ratio if traj.success else float("inf")
         return Attempt(payload_kg=float(m), max_torque_ratio=float(ratio), converged=traj.success,
                        binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s,
-                       cost=traj.cost, solve_time_s=traj.solve_time_s, status=traj.status.value, trajectory=traj)
+                       cost=traj.cost, solve_time_s=spent, status=status, trajectory=traj)
 
     return evaluate
