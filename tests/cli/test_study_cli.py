@@ -17,13 +17,13 @@ def test_compare_rigid_and_linear_links(tmp_path):
     cfg = tmp_path / "link.json"
     cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0, modes=1, EI=60.0)))
     out = tmp_path / "cmp"
-    res = runner.invoke(app, ["compare", str(cfg), "--link-models", "rigid,linear", "--feasible", "--accuracy", "0.02",
+    res = runner.invoke(app, ["compare", str(cfg), "--link-models", "rigid,linear", "--accuracy", "0.02",
                               "--no-compile", "--json", "--out", str(out)])
     assert res.exit_code == 0, res.output
     rows = {r["link_model"]: r for r in json.loads(res.stdout)["rows"]}
     assert abs(rows["rigid"]["touch_kg"] - (20 / 6 - 1)) <= 0.02  # closed form of tests/payload
     for r in rows.values():
-        assert r["feasible_kg"] >= r["touch_kg"]
+        assert r["feasible_kg"] is None  # not asked for (tests/cli/test_payload_cli.py checks feasible >= touch)
         assert r["peak_torque_ratio"] <= 1.0 + 1e-6
     assert rows["linear"]["peak_tip_deflection_m"] > 0
     assert (out / "torques.png").is_file() and (out / "deflection.png").is_file()
