@@ -31,7 +31,7 @@ def test_touch_bisection_json_and_folder(tmp_path):
     assert data["criterion"] == "touch" and data["search"] == "bisection" and data["success"]
     assert abs(data["payload_max_kg"] - (20 / 6 - 1)) <= 0.01  # closed form, tests/payload/test_search.py
     table = read_timeseries(out / "payload_attempts.csv")
-    assert table["payload"].size == data["solves"]
+    assert table["payload"].size == data["payloads_tried"] <= data["solves"]
     for name in ("summary.json", "trajectory.csv", "payload_scan.png", "torques.png"):
         assert (out / name).is_file()
     assert json.loads((out / "summary.json").read_text())["payload_study"]["payload_max_kg"] == data["payload_max_kg"]

@@ -60,6 +60,7 @@ class Attempt:
     solve_time_s: float = 0.0
     status: str = ""
     trajectory: object | None = field(default=None, repr=False, compare=False)
+    n_solves: int = 1  # trajectory solves this attempt took (continuation substeps, retries)
 
     @property
     def allowed(self) -> bool:
@@ -94,7 +95,8 @@ class PayloadResult:
 
     @property
     def solves(self) -> int:
-        return len(self.attempts)
+        """Trajectory solves, counting continuation substeps and retries."""
+        return sum(a.n_solves for a in self.attempts)
 
     @property
     def best(self) -> Attempt | None:
@@ -112,6 +114,7 @@ class PayloadResult:
             "binding_time_s": None if best is None else best.binding_time_s,
             "max_torque_ratio": None if best is None else best.max_torque_ratio,
             "solves": self.solves,
+            "payloads_tried": len(self.attempts),
             "time_s": self.time_s,
             "success": self.success,
             "message": self.message,
@@ -119,7 +122,8 @@ class PayloadResult:
             "attempts": [
                 {"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged,
                  "allowed": a.allowed, "cost": a.cost, "binding_actuator": a.binding_actuator,
-                 "binding_time_s": a.binding_time_s, "status": a.status, "solve_time_s": a.solve_time_s}
+                 "binding_time_s": a.binding_time_s, "status": a.status, "solve_time_s": a.solve_time_s,
+                 "n_solves": a.n_solves}
                 for a in self.attempts
             ],
         }
@@ -263,8 +267,15 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start)
 
 
-def touch_evaluator(spec, method: str = "indirect", options=None) -> Evaluator:
-    """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio."""
+def touch_evaluator(spec, method: str = "indirect", options=None, continuation_steps: int = 4) -> Evaluator:
+    """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
+
+    Each solve is warm-started from the nearest converged payload. When that
+    fails, the payload is continued from there in ``continuation_steps``
+    substeps; when that fails too, the default seed is tried. The attempt's
+    status says which path converged (one attempt may cost several solves;
+    ``solve_time_s`` counts them all).
+    """
     from madl.ocp.direct import solve_direct
     from madl.ocp.indirect import solve_indirect
 
@@ -276,16 +287,29 @@ def touch_evaluator(spec, method: str = "indirect", options=None) -> Evaluator:
     def evaluate(m: float, near: Attempt | None) -> Attempt:
         spec_m = base.with_payload(m)
         traj = solve(spec_m, options, guess=None if near is None else near.trajectory)
-        status, spent = traj.status.value, traj.solve_time_s
+        status, spent, n = traj.status.value, traj.solve_time_s, 1
         if not traj.success and near is not None:
-            # a warm start from a distant payload can leave Newton's basin; the default seed is
-            # tried next, and the attempt says so (measured: linear links, 0.5 -> 1.5 kg)
-            traj = solve(spec_m, options)
-            spent += traj.solve_time_s
-            status = f"{traj.status.value} (default seed, after the warm start from {near.payload_kg:.4g} kg failed)"
+            # A warm start from a distant payload can leave Newton's basin (measured: linear links,
+            # 0.5 -> 1.5 kg). Continue in the payload instead: substeps from the converged neighbour,
+            # each warm-started from the last; then, failing that, the default seed. Recorded in status.
+            guess, ok = near.trajectory, True
+            for frac in np.linspace(0.0, 1.0, continuation_steps + 1)[1:]:
+                m_k = near.payload_kg + frac * (m - near.payload_kg)
+                traj = solve(base.with_payload(m_k), options, guess=guess)
+                spent, n = spent + traj.solve_time_s, n + 1
+                if not traj.success:
+                    ok = False
+                    break
+                guess = traj
+            status = f"{traj.status.value} (payload continuation from {near.payload_kg:.4g} kg in {continuation_steps} steps)"
+            if not ok:
+                traj = solve(spec_m, options)
+                spent, n = spent + traj.solve_time_s, n + 1
+                status = (f"{traj.status.value} (default seed, after the warm start and the payload continuation "
+                          f"from {near.payload_kg:.4g} kg failed)")
         ratio = traj.max_torque_ratio if traj.success else float("inf")
         return Attempt(payload_kg=float(m), max_torque_ratio=float(ratio), converged=traj.success,
                        binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s,
-                       cost=traj.cost, solve_time_s=spent, status=status, trajectory=traj)
+                       cost=traj.cost, solve_time_s=spent, status=status, trajectory=traj, n_solves=n)
 
     return evaluate
