@@ -29,7 +29,7 @@ import numpy as np
 
 from madl.errors import MadlError
 
-__all__ = ["compiled", "compiled_with_derivatives", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
+__all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
 
 FLAGS = ("-O1", "-fPIC", "-shared")
 THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
@@ -66,7 +66,8 @@ def _tell(message: str) -> None:
     print(f"madl: {message}", file=sys.stderr, flush=True)
 
 
-def _no_compiler() -> None:
+def tell_uncompiled() -> None:
+    """Say once per process that functions run uncompiled (and why)."""
     if not compile_stats.told_no_compiler:
         compile_stats.told_no_compiler = True
         reason = "MADL_COMPILE=0" if os.environ.get("MADL_COMPILE") == "0" else "no C compiler (gcc) found"
@@ -80,7 +81,7 @@ def compile_source(name: str, source: bytes) -> Path | None:
     """
     cc = compiler_available()
     if cc is None:
-        _no_compiler()
+        tell_uncompiled()
         return None
     key = hashlib.sha256(source + " ".join(FLAGS).encode() + ca.__version__.encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}_{key}.so"
@@ -127,7 +128,7 @@ def compiled_with_derivatives(fn: ca.Function) -> ca.Function:
     depend on that number, so one compile serves every mesh.
     """
     if compiler_available() is None:
-        _no_compiler()
+        tell_uncompiled()
         return fn
     source = _source(fn, fn.jacobian(), fn.reverse(1), fn.reverse(1).jacobian(), fn.forward(1))
     memo = "derivs:" + hashlib.sha256(source).hexdigest()
@@ -255,7 +256,7 @@ def native(fn: ca.Function):
     same interface (and the user told once).
     """
     if compiler_available() is None:
-        _no_compiler()
+        tell_uncompiled()
         return lambda *a: [np.array(o) for o in (lambda r: r if isinstance(r, (list, tuple)) else [r])(fn(*a))]
     dense = _dense_outputs(fn)
     source = _source(dense)
@@ -279,7 +280,7 @@ def compiled(fn: ca.Function) -> ca.Function:
         Same inputs and outputs as ``fn``.
     """
     if compiler_available() is None:
-        _no_compiler()
+        tell_uncompiled()
         return fn
     name = fn.name()
     source = _source(fn)

@@ -120,3 +120,14 @@ def test_a_search_stopped_by_a_failed_solve_says_so(affine_case):
     assert res.payload_max_kg <= exact / 2
     assert res.summary()["limited_by"] == "failed_solve"
     assert "not by a bound" in res.message
+
+
+def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
+    """With a speed-independent bound (K2 = 0) a rest-to-rest swing of Θ in T can move at most
+    the inertia J = K1·T²/(4Θ): full torque for half the time, then full braking (the time-optimal
+    bang-bang law run backwards). Here J0 = m L²/3 = 1 kg·m², so m_max = 20/4 − 1 = 4 kg."""
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=0.0)
+    feasible = max_feasible_payload(spec, DirectOptions(intervals=200, compile=False))
+    assert feasible.success, feasible.message
+    # the bang-bang switch falls inside an interval: O(h) below the exact limit, h = 1/200
+    assert 4.0 - 0.05 <= feasible.payload_max_kg <= 4.0 + 1e-6

@@ -78,3 +78,17 @@ def test_free_goal_fixes_the_tip_the_flexure_and_the_rates_only():
     assert spec.terminal.fixed[L.q_flex].all() and spec.terminal.fixed[L.nq :].all()
     # the guessed final state reaches the tip target (rigid IK from a shifted base)
     np.testing.assert_allclose(model.tip(spec.terminal.x_goal[: L.nq]), [3.31, -0.25], atol=1e-9)
+
+
+@pytest.mark.parametrize("cls,kw,match", [
+    ("DirectOptions", {"intervals": 0}, r"DirectOptions.intervals = 0: must be >= 1"),
+    ("DirectOptions", {"tol": -1.0}, r"DirectOptions.tol = -1.0: must be > 0"),
+    ("IndirectOptions", {"tol": float("nan")}, r"IndirectOptions.tol = nan"),
+    ("IndirectOptions", {"saturation_widths": (0.1, 0.0)}, r"saturation_widths"),
+])
+def test_solver_options_reject_nonsense(cls, kw, match):
+    import madl.ocp
+    from madl.errors import InputError
+
+    with pytest.raises(InputError, match=match):
+        getattr(madl.ocp, cls)(**kw)

@@ -485,6 +485,10 @@ def payload(
             if crit is Criterion.TOUCH:
                 evaluate = touch_evaluator(spec, method, _solver_options(method, None, compile_))
                 if scan:
+                    if not scan_max > m_min:
+                        from madl.errors import InputError
+
+                        raise InputError(f"--scan-max = {scan_max} kg: must be > --m-min = {m_min} kg")
                     for m in np.linspace(m_min, scan_max, 8):
                         attempt = evaluate(float(m), scan_attempts[-1] if scan_attempts else None)
                         scan_attempts.append(attempt)

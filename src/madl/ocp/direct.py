@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from madl.codegen import compiled_with_derivatives
-from madl.errors import ConvergenceError
+from madl.errors import ConvergenceError, InputError
 from madl.ocp.mesh import highest_frequency, intervals_for
 
 # ω_max·h per interval: 0.25 keeps the replayed terminal miss of the fastest mode
@@ -76,6 +76,21 @@ class DirectOptions:
     print_level: int = 0
     replay: bool = True
 
+    def __post_init__(self):
+        _check_options(self, ("intervals", self.intervals, 1), ("phase_per_interval", self.phase_per_interval, 0),
+                       ("tol", self.tol, 0), ("max_iter", self.max_iter, 1))
+
+
+def _check_options(options, *fields) -> None:
+    """Each (name, value, lower) must be None or finite and above ``lower`` (>= for ints)."""
+    for name, value, lower in fields:
+        if value is None:
+            continue
+        ok = np.isfinite(value) and (value >= lower if isinstance(value, (int, np.integer)) else value > lower)
+        if not ok:
+            rule = f">= {lower}" if isinstance(value, (int, np.integer)) else f"> {lower}"
+            raise InputError(f"{type(options).__name__}.{name} = {value}: must be {rule}")
+
 
 def _points(scheme: Scheme, tf: float, n: int) -> np.ndarray:
     """Collocation times: nodes, with midpoints interleaved for Hermite–Simpson."""
@@ -107,6 +122,9 @@ def initial_guess(spec: OcpSpec, t: np.ndarray, guess: Trajectory | None = None)
     qa = slice(L.q_wheels.start, L.q_joints.stop)  # the coordinates matching v's actuated part
     x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop] = (xg - x0)[qa, None] * dsigma[None, :]
     return x, np.zeros((L.nu, t.size))
+
+
+_TRANSCRIPTIONS: dict = {}  # the last-built NLP, keyed by everything it depends on
 
 
 class _Transcription:
@@ -210,7 +228,6 @@ def solve_direct(
     progress: Callable[[str], None] | None = None,
     payload_range: tuple[float, float] | None = None,
     effort_weight: float = 1e-3,
-    _cache: dict = {},  # noqa: B006 - per-process transcription cache keyed by (spec id, options, n)
 ) -> Trajectory:
     """Solve the spec by direct collocation.
 
@@ -249,12 +266,12 @@ def solve_direct(
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,
            options.tol, options.max_iter, options.compile, options.print_level, n, payload_range, effort_weight)
     say = progress or (lambda text: None)
-    tr = _cache.get(key)
+    tr = _TRANSCRIPTIONS.get(key)
     if tr is None:
         say(f"building the NLP ({options.scheme.value}, {n} intervals)")
         tr = _Transcription(spec, options, n, payload_range, effort_weight)
-        _cache.clear()  # keep one NLP per process: they are large
-        _cache[key] = tr
+        _TRANSCRIPTIONS.clear()  # keep one NLP per process: they are large
+        _TRANSCRIPTIONS[key] = tr
     start = time.perf_counter()
     x_init, u_init = initial_guess(spec, tr.t, guess)
     w0 = np.concatenate([x_init.ravel(order="F"), u_init.ravel(order="F")])

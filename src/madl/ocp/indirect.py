@@ -41,10 +41,10 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from madl.codegen import compiled, compiler_available, native
-from madl.errors import ConvergenceError
+from madl.codegen import compiler_available, native, tell_uncompiled
+from madl.errors import ConvergenceError, InputError
 from madl.ocp.banded import solve_banded_bvp
-from madl.ocp.direct import DirectOptions, Scheme, initial_guess, solve_direct
+from madl.ocp.direct import DirectOptions, Scheme, _check_options, initial_guess, solve_direct
 from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
 from madl.ocp.problem import OcpSpec
 from madl.ocp.solution import SolveStatus, Trajectory, finish
@@ -109,6 +109,15 @@ class IndirectOptions:
     engine: Engine = Engine.AUTO
     banded_above: int = 60_000
     banded_phase_per_interval: float = 0.25
+
+    def __post_init__(self):
+        _check_options(
+            self, ("tol", self.tol, 0), ("intervals", self.intervals, 1), ("phase_per_interval", self.phase_per_interval, 0),
+            ("max_nodes", self.max_nodes, 10), ("seed_intervals", self.seed_intervals, 2),
+            ("banded_phase_per_interval", self.banded_phase_per_interval, 0),
+        )
+        if not self.saturation_widths or any(not (0 < w <= 1) for w in self.saturation_widths):
+            raise InputError(f"IndirectOptions.saturation_widths = {self.saturation_widths}: must be values in (0, 1]")
 
 
 @dataclass
@@ -213,7 +222,7 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
     if compile and compiler_available() is not None:
         native_fns = {"ode": native(ode), "ode_jac": native(ode_jac), "control": native(control)}
     elif compile:
-        compiled(ode)  # says once that no compiler was found
+        tell_uncompiled()
     fns = HamiltonianFunctions(
         ode=ode,
         ode_jac=ode_jac,
