@@ -46,3 +46,20 @@ def test_run_unknown_study_lists_the_available_ones():
     res = runner.invoke(app, ["run", "paper-case9"])
     assert res.exit_code == 1
     assert "paper-case1" in res.stderr
+
+
+def test_run_paper_case2_linear_one_mode(tmp_path):
+    """Case study 2 end to end: both costs solved, measured, written; min vibration vibrates less."""
+    out = tmp_path / "case2"
+    res = runner.invoke(app, ["run", "paper-case2", "--link-models", "linear", "--modes", "1", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    rows = {r["cost_preset"]: r for r in summary["rows"]}
+    assert set(rows) == {"min_effort", "min_vibration"}
+    assert all(r["success"] and r["replay_h"] <= 1e-4 for r in rows.values())
+    eff, vib = rows["min_effort"], rows["min_vibration"]
+    assert vib["mean_flexural_energy_J"] < 0.1 * eff["mean_flexural_energy_J"]
+    assert max(vib["rms_tip_deflection_m"]) < max(eff["rms_tip_deflection_m"])
+    assert vib["effort"] >= eff["effort"]  # min effort is the cheapest in effort
+    for name in ("path-min_vibration.png", "deflection.png", "min_vibration-linear/trajectory.csv", "summary.json"):
+        assert (out / name).exists(), name

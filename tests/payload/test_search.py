@@ -8,6 +8,8 @@ known exactly. The searches must find it within ``e``.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -70,6 +72,31 @@ def test_searches_find_the_closed_form_touch_payload(affine_case, search):
     res = search(evaluate, m_min=0.5, step=1.0, e=E)
     assert res.success
     assert exact - E <= res.payload_max_kg <= exact + 1e-12  # allowed, and within e below the exact value
+
+
+@pytest.mark.parametrize("search", [search_two_stage, search_bisection])
+def test_max_jump_continues_the_payload_and_still_finds_the_closed_form(affine_case, search):
+    evaluate, exact = affine_case
+    jumps = []
+
+    def with_warm_start(m, near):  # record how far each solve is from the one it is warm-started from
+        if near is not None:
+            jumps.append(abs(m - near.payload_kg))
+        return dataclasses.replace(evaluate(m, near), trajectory=object())
+
+    res = search(with_warm_start, m_min=0.5, step=4.0, e=E, max_jump=0.5)
+    assert exact - E <= res.payload_max_kg <= exact + 1e-12
+    assert max(jumps) <= 0.5 + 1e-9
+    # every continuation step is a recorded, counted solve
+    assert res.solves == len(res.attempts) == len(jumps) + 1
+    assert res.solves >= (exact - 0.5) / 0.5
+
+
+def test_max_jump_must_be_positive(affine_case):
+    from madl.errors import InputError
+
+    with pytest.raises(InputError, match=r"max_jump = 0.0 kg: must be a finite number > 0"):
+        search_bisection(affine_case[0], max_jump=0.0)
 
 
 def test_bisection_needs_at_most_a_third_of_the_two_stage_solves(affine_case):

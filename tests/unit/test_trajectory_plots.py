@@ -14,7 +14,7 @@ def test_figures_for_a_flexible_trajectory():
     spec = link_spec(link_model="linear", modes=2, theta=1.0, tf=0.5, EI=200.0)
     traj = solve_direct(spec, DirectOptions(intervals=60, compile=False, replay=False))
     figs = trajectory_figures(spec.model, [traj, traj], labels=["a", "b"])
-    assert set(figs) == {"path", "angles", "torques", "deflection"}
+    assert set(figs) == {"path", "path_panels", "angles", "torques", "deflection"}
     # two trajectories drawn on the torque panel, with their two envelope lines each
     assert len(figs["torques"].axes[0].lines) == 2 * 3
     d = tip_deflections(spec.model, traj)

@@ -443,6 +443,9 @@ def payload(
     step: float = typer.Option(1.0, "--step", help="first-stage / bracketing step [kg]"),
     accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the maximum payload [kg] (the paper's e)"),
     m_max: float = typer.Option(200.0, "--m-max", help="largest payload considered [kg]"),
+    max_jump: Optional[float] = typer.Option(
+        None, "--max-jump", help="touch: largest payload change of a warm start [kg]; farther payloads are reached by "
+        "continuation (default: none for rigid links, 0.5 for flexible ones)"),
     scan: bool = typer.Option(False, "--scan", help="first solve a grid of payloads and plot the largest torque ratio against payload"),
     scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
@@ -459,7 +462,7 @@ def payload(
     Example: madl payload paper-case1 --link-model rigid --criterion touch --search bisection --json
     """
     from madl.ocp.problem import build_spec
-    from madl.payload import (Criterion, SearchMethod, max_feasible_payload, search_bisection,
+    from madl.payload import (Criterion, SearchMethod, default_max_jump, max_feasible_payload, search_bisection,
                               search_two_stage, touch_evaluator)
 
     try:
@@ -494,7 +497,9 @@ def payload(
                         scan_attempts.append(attempt)
                         progress(attempt, len(scan_attempts))
                 runner = search_two_stage if search == "two-stage" else search_bisection
-                result = runner(evaluate, m_min=m_min, step=step, e=accuracy, m_max=m_max, progress=progress)
+                jump = default_max_jump(model) if max_jump is None else max_jump
+                result = runner(evaluate, m_min=m_min, step=step, e=accuracy, m_max=m_max, max_jump=jump,
+                                progress=progress)
             else:
                 status.update("feasible: maximising the payload in one NLP …")
                 from madl.ocp.direct import DirectOptions
@@ -644,16 +649,20 @@ def compare(
 
 STUDIES = {
     "paper-case1": "case study 1 (section 4.1): minimum effort, MADL for rigid, linear and nonlinear links",
+    "paper-case2": "case study 2 (section 4.2): minimum vibration against minimum effort, linear and nonlinear links",
 }
+DEFAULT_LINK_MODELS = {"paper-case1": "rigid,linear,nonlinear", "paper-case2": "linear,nonlinear"}
 
 
 @app.command()
 def run(
     name: str = typer.Argument(..., help="a bundled case study: " + ", ".join(STUDIES)),
-    link_models: str = typer.Option("rigid,linear,nonlinear", "--link-models", help="comma-separated link models"),
+    link_models: Optional[str] = typer.Option(
+        None, "--link-models", help="comma-separated link models (default: rigid,linear,nonlinear for case 1; linear,nonlinear for case 2)"),
     modes: Optional[int] = typer.Option(None, "--modes", help="override the assumed modes per link (1: minutes; the bundled 2: much longer)"),
-    feasible: str = typer.Option("rigid", "--feasible", help="link models that also get the feasible MADL (comma-separated, 'all' or 'none')"),
-    accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the touch MADL [kg] (the paper's e = 0.1)"),
+    feasible: str = typer.Option("rigid", "--feasible", help="case 1: link models that also get the feasible MADL (comma-separated, 'all' or 'none')"),
+    accuracy: float = typer.Option(0.1, "--accuracy", help="case 1: accuracy e of the touch MADL [kg] (the paper's e = 0.1)"),
+    after: float = typer.Option(0.5, "--after", help="case 2: length of the free response after tf for the residual vibration [s]"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="result folder (default results/NAME)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
@@ -662,24 +671,32 @@ def run(
 
     paper-case1: the touch MADL (bisection) of the minimum-effort task for each
     link model, the feasible MADL where asked, and figures like the paper's
-    Fig. 5b (paths), 6 (angles) and 7 (torques at the maximum payload against
+    Fig. 5a/b (paths), 6 (angles) and 7 (torques at the maximum payload against
     their bounds).
+
+    paper-case2: the minimum-vibration and the minimum-effort trajectory (bounds
+    not imposed, configured payload) for each link model, their vibration
+    measures (peak and RMS tip deflection, flexural energy during and after),
+    and figures like Fig. 8 (paths) and 9 (flexural deflections).
 
     Example: madl run paper-case1 --modes 1 --out results/paper-case1
     """
-    from madl.studies import compare_link_models
-
     if name not in STUDIES:
         err.print(f"[bold red]error:[/] {name!r}: no bundled study; available: " + ", ".join(STUDIES))
         raise typer.Exit(code=1)
-    models = _parse_link_models(link_models)
+    models = _parse_link_models(link_models or DEFAULT_LINK_MODELS[name])
+    out_dir = out_dir or Path("results") / name
+    if name == "paper-case2":
+        _run_vibration(name, models, modes, after, compile_, out_dir, as_json)
+        return
     if feasible == "all":
         feas = list(models)
     elif feasible == "none":
         feas = []
     else:
         feas = _parse_link_models(feasible)
-    out_dir = out_dir or Path("results") / name
+    from madl.studies import compare_link_models
+
     try:
         cfg = _with_modes(load_config(name), modes)
         with err.status(f"{name} …") as status:
@@ -699,6 +716,86 @@ def run(
     if not all(r["success"] for r in summary["rows"]):
         err.print("[bold red]error:[/] at least one study failed (see the table)")
         raise typer.Exit(code=1)
+
+
+def _vibration_table(summary: dict, title: str) -> Table:
+    table = Table("links", "cost", "½∫uᵀu", "peak defl. [mm]", "RMS defl. [mm]", "E_f peak, mean [J]",
+                  "E_f after [J]", "ratio", title=title)
+
+    def mm(values):
+        return "—" if values is None else "/".join(f"{1e3 * v:.2g}" for v in values)
+
+    def g(v, spec=".3g"):
+        return "—" if v is None else format(v, spec)
+
+    for r in summary["rows"]:
+        energy = "—" if not r["success"] else f"{r['peak_flexural_energy_J']:.3g}, {r['mean_flexural_energy_J']:.3g}"
+        table.add_row(r["link_model"], r["cost_preset"] if r["success"] else f"{r['cost_preset']} ({r['status']})",
+                      g(r.get("effort"), ".4g"), mm(r.get("peak_tip_deflection_m")), mm(r.get("rms_tip_deflection_m")),
+                      energy, g(r.get("residual_flexural_energy_J"), ".1e"), g(r["max_torque_ratio"]))
+    return table
+
+
+def _run_vibration(name, models, modes, after, compile_, out_dir: Path, as_json: bool) -> None:
+    from madl.studies.vibration import vibration_study
+
+    if not np.isfinite(after) or after <= 0:
+        raise typer.BadParameter(f"{after} s: must be > 0", param_hint="--after")
+    try:
+        cfg = _with_modes(load_config(name), modes)
+        with err.status(f"{name} …") as status:
+            rows = vibration_study(cfg, models, after_s=after, compile=compile_,
+                                   progress=lambda text: status.update(text + " …"))
+    except MadlError as exc:
+        _fail(exc)
+    summary = {"config": cfg.name, "study": STUDIES[name], "modes_per_link": [link.modes for link in cfg.arm.links],
+               "payload_kg": cfg.payload.mass, "rows": [r.summary() for r in rows]}
+    _write_vibration(rows, summary, out_dir, name)
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        out.print(_vibration_table(summary, f"{name}: vibration, bounds not imposed, {cfg.payload.mass:g} kg payload "
+                                            "(deflections: link 1/link 2)"))
+        out.print(f"written to {out_dir}/", markup=False, highlight=False)
+    failed = [r for r in summary["rows"] if not r["success"]]
+    for r in failed:
+        err.print(f"[bold red]error:[/] {r['link_model']}, {r['cost_preset']}: {r['message']}", markup=True, highlight=False)
+    if failed:
+        raise typer.Exit(code=1)
+
+
+def _write_vibration(rows, summary: dict, out_dir: Path, name: str) -> None:
+    import matplotlib.pyplot as plt
+
+    from madl.ocp.solution import save_trajectory
+    from madl.plots.trajectory import deflection_figure, path_figure, torques_figure
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    done = [r for r in rows if r.trajectory.success]
+    figures = []
+    for cost in dict.fromkeys(r.cost for r in done):
+        sel = [r for r in done if r.cost == cost]
+        figs = {
+            f"path-{cost}": path_figure([r.model for r in sel], [r.trajectory for r in sel], [r.link_model for r in sel],
+                                        f"{name}: {cost} paths (Fig. 8)"),
+            f"torques-{cost}": torques_figure([r.model for r in sel], [r.trajectory for r in sel],
+                                              [r.link_model for r in sel], f"{name}: {cost} torques"),
+        }
+        for stem, fig in figs.items():
+            fig.savefig(out_dir / f"{stem}.png", dpi=120)
+            plt.close(fig)
+            figures.append(f"{stem}.png")
+    if done:
+        fig = deflection_figure([r.model for r in done], [r.trajectory for r in done],
+                                [f"{r.link_model}, {r.cost}" for r in done], f"{name}: flexural deflections (Fig. 9)")
+        fig.savefig(out_dir / "deflection.png", dpi=120)
+        plt.close(fig)
+        figures.append("deflection.png")
+    for r in rows:
+        save_trajectory(r.trajectory, out_dir / f"{r.cost}-{r.link_model}", extra={"vibration": r.summary()})
+    summary["figures"] = figures
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    summary["out_dir"] = str(out_dir)
 
 
 def _with_modes(cfg, modes: Optional[int]):

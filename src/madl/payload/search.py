@@ -22,6 +22,7 @@ m_p and a touch payload known in closed form):
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import time
@@ -33,7 +34,7 @@ import numpy as np
 from madl.errors import InputError
 
 __all__ = ["Criterion", "SearchMethod", "Attempt", "PayloadResult", "search_two_stage", "search_bisection",
-           "touch_evaluator"]
+           "touch_evaluator", "default_max_jump", "FLEXIBLE_MAX_JUMP_KG"]
 
 
 class Criterion(enum.Enum):
@@ -131,10 +132,22 @@ class PayloadResult:
 
 RATIO_TOLERANCE = 1e-6
 
+# Flexible links: warm starts of the indirect solver from 1 kg away fail (measured, paper case 1, one
+# mode per link: 2.5 -> 3.5 kg with solve_bvp), from 0.5 kg away they converge in ~6 s. A failed
+# solve costs 20 s or more, so the searches continue the payload in steps of at most this.
+FLEXIBLE_MAX_JUMP_KG = 0.5
+
+
+def default_max_jump(model) -> float | None:
+    """The continuation step the searches use by default: none for rigid links, 0.5 kg for flexible ones."""
+    return FLEXIBLE_MAX_JUMP_KG if model.layout.n_flex else None
+
 Evaluator = Callable[[float, "Attempt | None"], Attempt]
 
 
-def _check(m_min: float, e: float, step: float, m_max: float) -> None:
+def _check(m_min: float, e: float, step: float, m_max: float, max_jump: float | None = None) -> None:
+    if max_jump is not None and not (math.isfinite(max_jump) and max_jump > 0):
+        raise InputError(f"max_jump = {max_jump} kg: must be a finite number > 0 (or None)")
     for name, value in (("m_min", m_min), ("e", e), ("step", step), ("m_max", m_max)):
         if not math.isfinite(value):
             raise InputError(f"{name} = {value} kg: must be finite")
@@ -151,15 +164,32 @@ def _nearest(attempts: list[Attempt], m: float) -> Attempt | None:
     return min(ok, key=lambda a: abs(a.payload_kg - m)) if ok else None
 
 
-def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress) -> Callable[[float], Attempt]:
-    """m -> Attempt: evaluate warm-started from the nearest converged attempt, and record it."""
+def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress, max_jump: float | None = None) -> Callable[[float], Attempt]:
+    """m -> Attempt: evaluate warm-started from the nearest converged attempt, and record it.
 
-    def run(m: float) -> Attempt:
+    With ``max_jump``, a payload farther than that from every converged
+    attempt is reached by continuation: equal steps of at most ``max_jump``,
+    each a recorded attempt warm-started from the last. The march stops at the
+    first step that is not allowed and returns it (its payload is then below
+    the one asked for, and the searches use it as the new upper end).
+    """
+
+    def one(m: float) -> Attempt:
         a = evaluate(m, _nearest(attempts, m))
         attempts.append(a)
         if progress:
             progress(a, len(attempts))
         return a
+
+    def run(m: float) -> Attempt:
+        near = _nearest(attempts, m)
+        if max_jump is not None and near is not None and abs(m - near.payload_kg) > max_jump * (1 + 1e-9):
+            n = math.ceil(abs(m - near.payload_kg) / max_jump)
+            for m_k in near.payload_kg + (m - near.payload_kg) * np.arange(1, n) / n:
+                a = one(float(m_k))
+                if not a.allowed:
+                    return a
+        return one(m)
 
     return run
 
@@ -187,59 +217,68 @@ def _result(criterion, method, e, attempts, start, note="") -> PayloadResult:
     return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, True, msg, best.trajectory, notes=notes)
 
 
+def _with_jump(max_jump: float | None, result: PayloadResult) -> PayloadResult:
+    return dataclasses.replace(result, notes={**result.notes, "max_jump_kg": max_jump})
+
+
 def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
-                     m_max: float = 200.0, progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
+                     m_max: float = 200.0, max_jump: float | None = None,
+                     progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
     """The paper's two-stage search (Fig. 3).
 
     Stage 1 raises m_p from ``m_min`` by ``step`` until a trajectory is not
     allowed (a bound crossed or the accuracy ε lost). Stage 2 lowers m_p from
     there by ``e`` until it is allowed again. Each solve is warm-started from
-    the nearest converged one.
+    the nearest converged one; with ``max_jump`` [kg], farther payloads are
+    reached by continuation (every step a recorded solve).
     """
-    _check(m_min, e, step, m_max)
+    _check(m_min, e, step, m_max, max_jump)
     start = time.perf_counter()
     attempts: list[Attempt] = []
-    run = _recorder(evaluate, attempts, progress)
+    run = _recorder(evaluate, attempts, progress, max_jump)
 
     a = run(m_min)
     if not a.allowed:
-        return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start)
+        return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start))
     m = m_min
     while True:
         m_next = m + step
         if m_next > m_max:
-            return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start,
-                           f"stopped at m_max = {m_max:g} kg without crossing a bound")
+            return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start,
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound"))
         a = run(m_next)
         if not a.allowed:
             break
         m = m_next
-    m_fail = m_next
+    m_fail = a.payload_kg  # below m_next when a continuation step crossed first
+    lowest = max(b.payload_kg for b in attempts if b.allowed)
     m = m_fail - e
-    while m > m_fail - step + 1e-12:
+    while m > lowest + 1e-12:
         if run(m).allowed:
             break
         m -= e
-    return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start)
+    return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start))
 
 
 def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
-                     m_max: float = 200.0, progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
+                     m_max: float = 200.0, max_jump: float | None = None, progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
     """Bracket the touch payload, then shrink the bracket below ``e``.
 
     Bracketing doubles the step from ``m_min``. Inside the bracket, the next
     payload is the regula-falsi root of (largest torque ratio − 1), kept at
     least ``e``/2 from both ends. A failed solve at a payload counts as not
     allowed with an unknown ratio, and the step falls back to bisection.
+    With ``max_jump`` [kg], payloads farther than that from a converged solve
+    are reached by continuation, as in :func:`search_two_stage`.
     """
-    _check(m_min, e, step, m_max)
+    _check(m_min, e, step, m_max, max_jump)
     start = time.perf_counter()
     attempts: list[Attempt] = []
-    run = _recorder(evaluate, attempts, progress)
+    run = _recorder(evaluate, attempts, progress, max_jump)
 
     lo = run(m_min)
     if not lo.allowed:
-        return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start)
+        return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start))
     width = step
     while True:
         m = min(lo.payload_kg + width, m_max)
@@ -248,9 +287,11 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
             break
         lo = hi
         if m >= m_max:
-            return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
-                           f"stopped at m_max = {m_max:g} kg without crossing a bound")
+            return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound"))
         width *= 2
+    # a continuation march may have stopped below m: the bracket is the closest allowed/not-allowed pair
+    lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
     while hi.payload_kg - lo.payload_kg > e:
         a, b = lo.payload_kg, hi.payload_kg
         ra, rb = lo.max_torque_ratio, hi.max_torque_ratio
@@ -264,7 +305,8 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
             lo = trial
         else:
             hi = trial
-    return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start)
+            lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
+    return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start))
 
 
 def touch_evaluator(spec, method: str = "indirect", options=None, continuation_steps: int = 4) -> Evaluator:

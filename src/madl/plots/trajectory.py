@@ -22,7 +22,7 @@ from madl.model.model import Model  # noqa: E402
 from madl.ocp.solution import Trajectory  # noqa: E402
 from madl.plots.robot import draw_robot  # noqa: E402
 
-__all__ = ["path_figure", "angles_figure", "torques_figure", "deflection_figure", "trajectory_figures", "tip_deflections"]
+__all__ = ["path_figure", "path_panels_figure", "angles_figure", "torques_figure", "deflection_figure", "trajectory_figures", "tip_deflections"]
 
 COLORS = {"rigid": "tab:blue", "linear": "tab:orange", "nonlinear": "tab:green"}
 
@@ -60,10 +60,8 @@ def tip_deflections(model: Model, traj: Trajectory) -> np.ndarray:
     return out
 
 
-def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
-    """Paths of F and of the end effector, the robot at start and at the goal."""
-    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
-    for k, (model, traj, label) in enumerate(_items(models, trajs, labels)):
+def _draw_paths(ax, items, obstacles=()) -> None:
+    for k, (model, traj, label) in enumerate(items):
         L = model.layout
         c = _color(label, k)
         q = traj.x[: L.nq]
@@ -84,7 +82,24 @@ def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+
+
+def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
+    """Paths of F and of the end effector, the robot at start and at the goal (all overlaid)."""
+    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    _draw_paths(ax, _items(models, trajs, labels), obstacles)
     ax.set_title(title or "paths of the mount point F and the end effector")
+    return fig
+
+
+def path_panels_figure(models, trajs, labels=None, title: str = "", obstacles=()):
+    """One panel per trajectory: its paths and the robot drawn at A and B (the paper's Fig. 5a)."""
+    items = _items(models, trajs, labels)
+    fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 4.8), constrained_layout=True, squeeze=False)
+    for ax, (model, traj, label) in zip(axes[0], items):
+        _draw_paths(ax, [(model, traj, label)], obstacles)
+        ax.set_title(label)
+    fig.suptitle(title or "paths of F and the end effector, robot at A and B")
     return fig
 
 
@@ -158,6 +173,8 @@ def trajectory_figures(models, trajs, labels=None, title: str = "", obstacles=()
         "torques": torques_figure(models, trajs, labels, title),
     }
     items = _items(models, trajs, labels)
+    if len(items) > 1:
+        figs["path_panels"] = path_panels_figure(models, trajs, labels, title, obstacles)
     if any(model.layout.n_flex for model, _, _ in items):
         figs["deflection"] = deflection_figure(models, trajs, labels, title)
     return figs

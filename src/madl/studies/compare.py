@@ -11,7 +11,7 @@ from madl.config.schema import LinkModel, RobotConfig
 from madl.model.model import Model, build_model
 from madl.ocp.indirect import IndirectOptions
 from madl.ocp.problem import build_spec
-from madl.payload import Criterion, PayloadResult, max_feasible_payload, search_bisection, touch_evaluator
+from madl.payload import PayloadResult, default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
 from madl.plots.trajectory import tip_deflections
 
 __all__ = ["ModelRow", "compare_link_models"]
@@ -62,9 +62,9 @@ def compare_link_models(
 ) -> list[ModelRow]:
     """Touch MADL (bisection, indirect solves) for each link model, and the feasible MADL where asked.
 
-    The flexible models' first solve is seeded from the previous model's
-    touch trajectory when its state has the same size (rigid -> rigid), else
-    from the default coarse direct solve.
+    Each model's first solve starts from the default coarse direct solve; the
+    flexible models continue the payload in steps of at most
+    :data:`~madl.payload.search.FLEXIBLE_MAX_JUMP_KG`.
     """
     say = progress or (lambda text: None)
     rows = []
@@ -76,7 +76,7 @@ def compare_link_models(
         def report(attempt, n, lm=lm):
             say(f"{lm.value}: touch, {n} solves, last {attempt.payload_kg:.4g} kg at ratio {attempt.max_torque_ratio:.3f}")
 
-        touch = search_bisection(evaluate, m_min=m_min, step=step, e=e, progress=report)
+        touch = search_bisection(evaluate, m_min=m_min, step=step, e=e, max_jump=default_max_jump(model), progress=report)
         feas = None
         if feasible is True or (isinstance(feasible, list) and lm in feasible):
             say(f"{lm.value}: feasible NLP")
