@@ -83,6 +83,7 @@ def test_free_goal_fixes_the_tip_the_flexure_and_the_rates_only():
 @pytest.mark.parametrize("cls,kw,match", [
     ("DirectOptions", {"intervals": 0}, r"DirectOptions.intervals = 0: must be >= 1"),
     ("DirectOptions", {"tol": -1.0}, r"DirectOptions.tol = -1.0: must be > 0"),
+    ("DirectOptions", {"ipopt": (("mu_init",),)}, r"DirectOptions.ipopt = .*: must be \(name, value\) pairs"),
     ("IndirectOptions", {"tol": float("nan")}, r"IndirectOptions.tol = nan"),
     ("IndirectOptions", {"saturation_widths": (0.1, 0.0)}, r"saturation_widths"),
 ])

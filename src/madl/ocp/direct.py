@@ -65,6 +65,8 @@ class DirectOptions:
         IPOPT's tolerance.
     compile
         Use the model's f compiled with its derivatives (cached on disk).
+    ipopt
+        Further IPOPT options as (name, value) pairs, e.g. (("mu_init", 1e-4),).
     """
 
     scheme: Scheme = Scheme.HERMITE_SIMPSON
@@ -75,8 +77,12 @@ class DirectOptions:
     compile: bool = True
     print_level: int = 0
     replay: bool = True
+    ipopt: tuple = ()
 
     def __post_init__(self):
+        for pair in self.ipopt:
+            if not (isinstance(pair, tuple) and len(pair) == 2 and isinstance(pair[0], str)):
+                raise InputError(f"DirectOptions.ipopt = {self.ipopt!r}: must be (name, value) pairs")
         _check_options(self, ("intervals", self.intervals, 1), ("phase_per_interval", self.phase_per_interval, 0),
                        ("tol", self.tol, 0), ("max_iter", self.max_iter, 1))
 
@@ -200,6 +206,7 @@ class _Transcription:
             "ipopt.sb": "yes",
             "print_time": False,
             "ipopt.linear_solver": "mumps",
+            **{f"ipopt.{name}": value for name, value in options.ipopt},
         }
         self.solver = ca.nlpsol("direct", "ipopt", nlp, ipopt)
         # bounds of w and g
@@ -264,7 +271,8 @@ def solve_direct(
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,
-           options.tol, options.max_iter, options.compile, options.print_level, n, payload_range, effort_weight)
+           options.tol, options.max_iter, options.compile, options.print_level, options.ipopt, n, payload_range,
+           effort_weight)
     say = progress or (lambda text: None)
     tr = _TRANSCRIPTIONS.get(key)
     if tr is None:

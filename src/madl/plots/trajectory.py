@@ -95,7 +95,7 @@ def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
 def path_panels_figure(models, trajs, labels=None, title: str = "", obstacles=()):
     """One panel per trajectory: its paths and the robot drawn at A and B (the paper's Fig. 5a)."""
     items = _items(models, trajs, labels)
-    fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 4.8), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 3.4), constrained_layout=True, squeeze=False)
     for ax, (model, traj, label) in zip(axes[0], items):
         _draw_paths(ax, [(model, traj, label)], obstacles)
         ax.set_title(label)
