@@ -6,7 +6,8 @@ In one process, on one model (default: nonlinear links, one mode per link):
 2. the touch MADL by bracketing + regula falsi (``bisection``);
 3. the feasible MADL: one direct NLP with the payload as a variable, polished;
 4. the baseline of the NLP's cost: one fixed-payload bounded direct solve at
-   the configured payload, same mesh and options.
+   the configured payload, same mesh and options (both seeded from the
+   indirect optimum at the configured payload, IPOPT warm-started).
 
 Both touch searches use the same accuracy e, step, evaluator and continuation
 step (max_jump). It prints the MADL, the trajectory solves and the wall time
@@ -17,7 +18,7 @@ compile.
 
 Usage::
 
-    python benchmarks/bench_madl.py                     # nonlinear, 1 mode per link (~15 min)
+    python benchmarks/bench_madl.py                     # nonlinear, 1 mode per link (~30 min)
     python benchmarks/bench_madl.py --link-model rigid  # seconds
     python benchmarks/bench_madl.py --skip-feasible --skip-two-stage
 """
@@ -48,6 +49,7 @@ def main() -> None:
     from madl.ocp.indirect import IndirectOptions, solve_indirect
     from madl.ocp.problem import build_spec
     from madl.payload import default_max_jump, max_feasible_payload, search_bisection, search_two_stage, touch_evaluator
+    from madl.payload.feasible import WARM_START_IPOPT
 
     data = copy.deepcopy(config_to_dict(load_config("paper-case1")))
     for link in data["arm"]["links"]:
@@ -76,16 +78,17 @@ def main() -> None:
     if not args.skip_two_stage:
         touch("two-stage", search_two_stage)
     if not args.skip_feasible:
-        opts = DirectOptions()
+        # both seeded from the warm-up indirect solution at the configured payload, both warm-started IPOPT
+        opts = DirectOptions(ipopt=WARM_START_IPOPT)
         bounded = spec.with_bounds(True)
         t0 = time.perf_counter()
-        one = solve_direct(bounded, opts)
+        one = solve_direct(bounded, opts, guess=warm)
         t_one = time.perf_counter() - t0
         rows["one fixed-payload direct solve"] = {"payload_kg": one.payload_kg, "time_s": t_one,
                                                   "status": one.status.value, "intervals": one.mesh_intervals}
         print(f"one bounded direct solve at {one.payload_kg:g} kg: {t_one:.1f} s ({one.status.value}, "
               f"{one.mesh_intervals} intervals)")
-        feas = max_feasible_payload(spec, opts)
+        feas = max_feasible_payload(spec, opts, guess=warm)
         rows["feasible"] = {"payload_max_kg": feas.payload_max_kg, "time_s": feas.time_s, "success": feas.success,
                             "message": feas.message}
         print(f"feasible NLP: {feas.payload_max_kg} kg, {feas.time_s:.1f} s — {feas.message}")

@@ -109,3 +109,30 @@ def test_full_paper_model_two_modes_conserves_energy(link_model):
     assert res.success
     assert np.max(np.abs(res.energy - res.energy[0])) / res.energy[0] < 1e-7
     assert res.constraint_residual.max() < 1e-8
+
+
+@pytest.mark.parametrize("compile_", [False, True], ids=["casadi-vm", "compiled"])
+def test_cvodes_agrees_with_dop853_and_balances_work(models, compile_):
+    # CVODES (C-level BDF, the replay's integrator) against DOP853 on the same forced motion,
+    # torques given as a table (CVODES interpolates them linearly, as TorqueTable does).
+    from madl.sim.simulate import TorqueTable
+
+    model = models[LinkModel.NONLINEAR]
+    x0 = _random_state(model, np.random.default_rng(3))
+    t = np.linspace(0.0, 1.0, 201)
+    table = TorqueTable(t, np.vstack([3 * np.sin(2 * t), -2.0 + 0 * t, 10 * np.cos(3 * t), 4 * t]))
+    ref = simulate(model, x0, table, 1.0, method=Integrator.DOP853, rtol=1e-11, atol=1e-11)
+    cv = simulate(model, x0, table, 1.0, method=Integrator.CVODES, rtol=1e-10, atol=1e-11, compile=compile_)
+    assert cv.success and cv.method is Integrator.CVODES, cv.message
+    np.testing.assert_array_equal(cv.t, ref.t)
+    np.testing.assert_allclose(cv.x, ref.x, rtol=0, atol=1e-6 * np.max(np.abs(ref.x)))
+    np.testing.assert_allclose(cv.energy_balance, 0.0, rtol=0, atol=1e-6 * np.max(np.abs(cv.energy)))
+    assert cv.constraint_residual.max() < 1e-10
+
+
+def test_cvodes_refuses_a_python_torque_function(models):
+    from madl.errors import InputError
+
+    model = models[LinkModel.RIGID]
+    with pytest.raises(InputError, match="method cvodes: the torques must be a TorqueTable"):
+        simulate(model, np.zeros(model.layout.nx), lambda t: np.zeros(model.layout.nu), 1.0, method=Integrator.CVODES)

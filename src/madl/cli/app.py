@@ -501,16 +501,24 @@ def payload(
                 result = runner(evaluate, m_min=m_min, step=step, e=accuracy, m_max=m_max, max_jump=jump,
                                 progress=progress)
             else:
-                status.update("feasible: maximising the payload in one NLP …")
                 from madl.ocp.direct import DirectOptions
+                from madl.ocp.indirect import IndirectOptions, solve_indirect
 
-                result = max_feasible_payload(spec, DirectOptions(compile=compile_), m_max=m_max)
+                status.update("feasible: seeding from the unbounded optimum at the configured payload …")
+                seed = solve_indirect(spec, IndirectOptions(compile=compile_))
+                seed_note = (f"unbounded indirect optimum at {spec.payload[0]:g} kg" if seed.success
+                             else f"straight line (the unbounded indirect solve did not converge: {seed.status.value})")
+                status.update("feasible: maximising the payload in one NLP …")
+                result = max_feasible_payload(spec, DirectOptions(compile=compile_), m_max=m_max,
+                                              guess=seed if seed.success else None)
     except MadlError as exc:
         _fail(exc)
     summary = result.summary()
     summary["config"] = model.config.name if model.config else config
     summary["link_model"] = model.link_model.value
     summary["cost_preset"] = spec.weights.preset
+    if crit is Criterion.FEASIBLE:
+        summary["nlp_seed"] = seed_note
     if crit is Criterion.TOUCH:
         summary["note"] = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without "
                            "the bounds, is what must stay inside them")

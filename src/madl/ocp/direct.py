@@ -266,6 +266,9 @@ def solve_direct(
     options = options or DirectOptions()
     L = spec.layout
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
+    if guess is not None and guess.x.shape[0] == spec.layout.nx and np.isfinite(guess.omega_max_path):
+        # the arm stiffens as it folds (case 1: 281 -> 365 rad/s): size the mesh for the guess's path too
+        omega_max = max(omega_max, float(guess.omega_max_path))
     # at least 100 intervals: slow (rigid) dynamics still need a replay-accurate control interpolant
     n = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval, minimum=100)
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),

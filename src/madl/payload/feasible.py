@@ -12,13 +12,20 @@ payload (whose trajectory is one candidate of this NLP).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from madl.errors import InputError
 from madl.ocp.direct import DirectOptions, solve_direct
 from madl.payload.search import Attempt, Criterion, PayloadResult, SearchMethod
 
-__all__ = ["max_feasible_payload"]
+__all__ = ["max_feasible_payload", "WARM_START_IPOPT"]
+
+# IPOPT from a good primal guess: start the barrier small and keep the guess's slacks. Measured on paper
+# case 1 (nonlinear, 1 mode per link), a bounded direct solve seeded from the indirect optimum took 212
+# iterations (406 s) with IPOPT's defaults and 47 with these.
+WARM_START_IPOPT = (("mu_init", 1e-4), ("warm_start_init_point", "yes"), ("warm_start_bound_push", 1e-6),
+                    ("warm_start_mult_bound_push", 1e-6))
 
 
 def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: float = 200.0,
@@ -36,12 +43,19 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
     polish_margin
         Relative margin below the NLP's m_p for the polishing solve, so that
         the polished trajectory is strictly inside the feasible set.
+    guess
+        A trajectory to start from (e.g. the touch trajectory, which is inside
+        the bounds). With a guess and no IPOPT options of its own in
+        ``options``, IPOPT starts warm (:data:`WARM_START_IPOPT`), and the
+        mesh is sized for the guess's highest frequency along its path too.
     """
     if spec.bounds is None:
         raise InputError("actuators: the feasible criterion needs motor envelopes ([actuators] stall_torque, slope)")
     start = time.perf_counter()
     bounded = spec.with_bounds(True)
     opts = options or DirectOptions()
+    if guess is not None and not opts.ipopt:
+        opts = dataclasses.replace(opts, ipopt=WARM_START_IPOPT)
     nlp = solve_direct(bounded, opts, guess=guess, payload_range=(0.0, m_max), effort_weight=effort_weight)
     attempts = [Attempt(payload_kg=nlp.payload_kg, max_torque_ratio=nlp.max_torque_ratio or float("inf"),
                         converged=nlp.success, binding_actuator=nlp.binding_actuator,

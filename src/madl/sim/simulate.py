@@ -33,16 +33,23 @@ __all__ = ["Integrator", "SimulationStatus", "SimulationResult", "TorqueTable", 
 
 
 class Integrator(enum.Enum):
-    """solve_ivp methods offered for forward simulation."""
+    """Forward-simulation integrators: solve_ivp's methods, and SUNDIALS CVODES through CasADi.
+
+    CVODES (variable-order BDF with the exact Jacobian by AD) runs entirely in
+    C: no Python call per step. It needs the torques as a :class:`TorqueTable`
+    (a CasADi linear interpolant); measured on paper case 1 (1 mode per link,
+    1.9 s) it replays a trajectory 11× faster than LSODA at the same tolerances.
+    """
 
     RADAU = "Radau"
     BDF = "BDF"
     LSODA = "LSODA"
     DOP853 = "DOP853"
+    CVODES = "cvodes"
 
     @property
     def uses_jacobian(self) -> bool:
-        return self in (Integrator.RADAU, Integrator.BDF, Integrator.LSODA)
+        return self in (Integrator.RADAU, Integrator.BDF, Integrator.LSODA, Integrator.CVODES)
 
 
 class SimulationStatus(enum.Enum):
@@ -229,6 +236,8 @@ def simulate(
     if t_eval.ndim != 1 or not np.all(np.isfinite(t_eval)) or t_eval.min() < 0 or t_eval.max() > t_final:
         raise InputError(f"t_eval: must be finite times within [0, {t_final}] s")
 
+    if method is Integrator.CVODES:
+        return _simulate_cvodes(model, x0, torques, t_final, p, rtol, atol, t_eval, compile)
     if compile:
         from madl.codegen import native
 
@@ -288,4 +297,69 @@ def simulate(
         message=str(sol.message) if ok else f"integration failed: {sol.message}",
         method=method, rtol=rtol, atol=atol, n_rhs=int(sol.nfev), n_jac=int(sol.njev),
         wall_time_s=wall, payload=p, x_names=L.x_names, u_names=L.u_names,
+    )
+
+
+def _simulate_cvodes(model: Model, x0, torques, t_final, p, rtol, atol, t_eval, compile) -> SimulationResult:
+    """simulate() with SUNDIALS CVODES through CasADi; the torque table becomes a linear interpolant."""
+    import casadi as ca
+
+    L = model.layout
+    if torques is None:
+        torques = TorqueTable(np.array([0.0, t_final]), np.zeros((L.nu, 2)))
+    if not isinstance(torques, TorqueTable):
+        raise InputError("method cvodes: the torques must be a TorqueTable (times and values), not a Python function")
+    tt, uu = np.asarray(torques.t, dtype=float), np.asarray(torques.u, dtype=float)
+    if tt[0] > 0.0 or tt[-1] < t_final:  # hold the end values, as TorqueTable.__call__ does
+        tt = np.concatenate([[min(0.0, tt[0]) - 1.0], tt, [max(t_final, tt[-1]) + 1.0]])
+        uu = np.hstack([uu[:, :1], uu, uu[:, -1:]])
+    if compile:
+        from madl.codegen import compiled_with_derivatives
+
+        f = compiled_with_derivatives(model.functions.f)
+    else:
+        f = model.functions.f
+    x = ca.MX.sym("x", L.nx)
+    tau = ca.MX.sym("tau")
+    work = ca.MX.sym("work")
+    u = ca.interpolant("torques", "linear", [tt], uu.ravel(order="F"))(tau)
+    xdot = f(x, u, ca.DM(p))
+    omega = x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+    dae = {"x": ca.vertcat(x, tau, work), "ode": ca.vertcat(xdot, 1.0, ca.dot(u, omega))}
+    grid = t_eval[t_eval > 0.0]
+    start = time.perf_counter()
+    ok, message, xs, stats = True, "CVODES reached t_final", np.zeros((L.nx + 2, 0)), {}
+    if grid.size:
+        try:
+            integ = ca.integrator("replay", "cvodes", dae, 0.0, grid,
+                                  {"reltol": rtol, "abstol": atol, "max_num_steps": 10_000_000})
+            xs = np.array(integ(x0=np.concatenate([x0, [0.0, 0.0]]))["xf"]).reshape(L.nx + 2, grid.size)
+            stats = integ.stats()
+        except RuntimeError as exc:  # CVODES stopped (too much work, repeated error test failures)
+            ok, message = False, f"integration failed: CVODES: {str(exc).splitlines()[-1]}"
+    wall = time.perf_counter() - start
+    if not ok:
+        X = np.zeros((L.nx, 0))
+        t_out = np.zeros(0)
+        W = np.zeros(0)
+    else:
+        head = t_eval.size - grid.size
+        X = np.hstack([np.repeat(x0[:, None], head, axis=1), xs[: L.nx]])
+        W = np.concatenate([np.zeros(head), xs[-1]])
+        t_out = t_eval
+        ok = bool(np.all(np.isfinite(X)))
+        message = message if ok else "integration failed: CVODES returned NaN or Inf"
+    U = np.stack([torques(t) for t in t_out], axis=1) if t_out.size else np.zeros((L.nu, 0))
+    T, V = model.energy(X, p) if t_out.size else (np.zeros(0), np.zeros(0))
+    T, V = np.atleast_1d(T), np.atleast_1d(V)
+    resid = np.zeros(t_out.size)
+    if not L.fixed_base and t_out.size:
+        # dq/dt from the ODE at the output points (no dense output to difference)
+        qdot = np.atleast_2d(model.f(X, U, p))[: L.nq] if t_out.size > 1 else model.f(X[:, 0], U[:, 0], p)[: L.nq, None]
+        resid = np.max(np.abs(model.constraint_residual(X[: L.nq], qdot)), axis=0)
+    return SimulationResult(
+        t=t_out, x=X, u=U, kinetic=T, potential=V, energy=T + V, work=W, constraint_residual=resid,
+        status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED, message=message,
+        method=Integrator.CVODES, rtol=rtol, atol=atol, n_rhs=int(stats.get("nfevals", 0)),
+        n_jac=int(stats.get("nlinsetups", 0)), wall_time_s=wall, payload=p, x_names=L.x_names, u_names=L.u_names,
     )

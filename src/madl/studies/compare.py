@@ -82,6 +82,7 @@ def compare_link_models(
             say(f"{lm.value}: feasible NLP")
             from madl.ocp.direct import DirectOptions
 
-            feas = max_feasible_payload(spec, DirectOptions(compile=compile))
+            # seeded from the touch trajectory: inside the bounds, at the heaviest payload found so far
+            feas = max_feasible_payload(spec, DirectOptions(compile=compile), guess=touch.trajectory)
         rows.append(ModelRow(lm.value, model, touch, feas))
     return rows
