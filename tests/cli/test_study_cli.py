@@ -63,3 +63,27 @@ def test_run_paper_case2_linear_one_mode(tmp_path):
     assert vib["effort"] >= eff["effort"]  # min effort is the cheapest in effort
     for name in ("path-min_vibration.png", "deflection.png", "min_vibration-linear/trajectory.csv", "summary.json"):
         assert (out / name).exists(), name
+
+
+def test_run_paper_case3_rigid_without_sweep(tmp_path):
+    out = tmp_path / "case3"
+    res = runner.invoke(app, ["run", "paper-case3", "--link-models", "rigid", "--no-sweep", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    row = json.loads(res.stdout)["rows"][0]
+    assert row["madl_with_kg"] <= row["madl_without_kg"]  # the obstacle never raises the MADL
+    assert row["min_clearance_m"] > 0
+    back = load_trajectory(out / "touch-with-rigid")
+    assert back.clearance["min_clearance_m"] == row["min_clearance_m"]
+    assert (out / "path.png").is_file() and (out / "torques.png").is_file()
+
+
+def test_solve_with_obstacles_reports_clearance_and_refuses_constraints_for_indirect(tmp_path):
+    res = runner.invoke(app, ["solve", "paper-case3", "--link-model", "rigid", "--method", "direct", "--no-bounds",
+                              "--avoid", "constraint", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["min_clearance_m"] >= -1e-9 and set(data["clearance"]["parts"]) >= {"base", "link_1", "payload"}
+    res = runner.invoke(app, ["solve", "paper-case3", "--link-model", "rigid", "--avoid", "constraint", "--no-bounds"])
+    assert res.exit_code == 1 and "belong to the direct solver" in " ".join(res.stderr.split())
+    res = runner.invoke(app, ["solve", "paper-case1", "--link-model", "rigid", "--avoid", "potential"])
+    assert res.exit_code == 2 and "no [[obstacles]]" in res.output

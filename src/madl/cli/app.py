@@ -349,13 +349,38 @@ def _trajectory_table(summary: dict, title: str) -> Table:
     return table
 
 
-def _save_figures(model, traj, out_dir: Path, title: str) -> list[str]:
+AVOID_HELP = ("obstacles: potential (cost term, eq. 3.11), constraint (hard clearance, direct solver) or none "
+              "(ignore them); default: the config's task.avoidance")
+
+
+def _apply_avoid(spec, avoid: Optional[str]):
+    """The spec with the --avoid choice applied."""
+    import dataclasses
+
+    from madl.ocp.avoidance import AvoidMethod
+
+    if avoid is None:
+        return spec
+    if avoid not in ("potential", "constraint", "none"):
+        raise typer.BadParameter(f"{avoid!r}: must be potential, constraint or none", param_hint="--avoid")
+    if avoid == "none":
+        return spec.with_avoidance(None)
+    if spec.avoidance is None:
+        raise typer.BadParameter(f"{avoid!r}: the config has no [[obstacles]]", param_hint="--avoid")
+    return spec.with_avoidance(dataclasses.replace(spec.avoidance, method=AvoidMethod(avoid)))
+
+
+def _obstacles(spec) -> list:
+    return [] if spec.avoidance is None else [(o.centre, o.radius) for o in spec.avoidance.obstacles]
+
+
+def _save_figures(model, traj, out_dir: Path, title: str, obstacles=()) -> list[str]:
     import matplotlib.pyplot as plt
 
     from madl.plots.trajectory import trajectory_figures
 
     names = []
-    for stem, fig in trajectory_figures(model, traj, title=title).items():
+    for stem, fig in trajectory_figures(model, traj, title=title, obstacles=obstacles).items():
         fig.savefig(out_dir / f"{stem}.png", dpi=120)
         plt.close(fig)
         names.append(f"{stem}.png")
@@ -370,6 +395,7 @@ def solve(
     payload: Optional[float] = typer.Option(None, "--payload", help="payload mass [kg] (default: the config's)"),
     bounds: bool = typer.Option(True, "--bounds/--no-bounds", help="enforce the motor envelopes (eq. 3.6) or only report them"),
     intervals: Optional[int] = typer.Option(None, "--intervals", help="mesh intervals (default: from the highest modal frequency)"),
+    avoid: Optional[str] = typer.Option(None, "--avoid", help=AVOID_HELP),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, trajectory.csv and figures"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
@@ -389,7 +415,7 @@ def solve(
         raise typer.Exit(code=2)
     try:
         model = _build(config, link_model)
-        spec = build_spec(model, payload_mass=payload, impose_bounds=bounds)
+        spec = _apply_avoid(build_spec(model, payload_mass=payload, impose_bounds=bounds), avoid)
         options = _solver_options(method, intervals, compile_)
         with err.status(f"solving ({method}, {model.link_model.value}, {spec.payload[0]:g} kg) …") as status:
             traj = _solve(spec, method, options, status=status)
@@ -401,7 +427,8 @@ def solve(
         from madl.ocp.solution import save_trajectory
 
         save_trajectory(traj, out_dir, extra={"config": model.config.name if model.config else config})
-        summary["figures"] = _save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})")
+        summary["figures"] = _save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})",
+                                           _obstacles(spec))
         summary["out_dir"] = str(out_dir)
     if as_json:
         print(json.dumps(summary, indent=2))
@@ -446,6 +473,7 @@ def payload(
     max_jump: Optional[float] = typer.Option(
         None, "--max-jump", help="touch: largest payload change of a warm start [kg]; farther payloads are reached by "
         "continuation (default: none for rigid links, 0.5 for flexible ones)"),
+    avoid: Optional[str] = typer.Option(None, "--avoid", help=AVOID_HELP),
     scan: bool = typer.Option(False, "--scan", help="first solve a grid of payloads and plot the largest torque ratio against payload"),
     scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
@@ -478,7 +506,7 @@ def payload(
         raise typer.Exit(code=2)
     try:
         model = _build(config, link_model)
-        spec = build_spec(model, impose_bounds=False)
+        spec = _apply_avoid(build_spec(model, impose_bounds=False), avoid)
         scan_attempts = []
         with err.status("MADL …") as status:
             def progress(attempt, n):
@@ -505,9 +533,14 @@ def payload(
                 from madl.ocp.indirect import IndirectOptions, solve_indirect
 
                 status.update("feasible: seeding from the unbounded optimum at the configured payload …")
-                seed = solve_indirect(spec, IndirectOptions(compile=compile_))
-                seed_note = (f"unbounded indirect optimum at {spec.payload[0]:g} kg" if seed.success
-                             else f"straight line (the unbounded indirect solve did not converge: {seed.status.value})")
+                from madl.ocp.direct import solve_direct
+
+                if spec.avoidance is not None and not spec.potential_active:  # hard clearance: direct seed
+                    seed = solve_direct(spec, DirectOptions(compile=compile_))
+                else:
+                    seed = solve_indirect(spec, IndirectOptions(compile=compile_))
+                seed_note = (f"unbounded {seed.method} optimum at {spec.payload[0]:g} kg" if seed.success
+                             else f"straight line (the unbounded {seed.method} solve did not converge: {seed.status.value})")
                 status.update("feasible: maximising the payload in one NLP …")
                 result = max_feasible_payload(spec, DirectOptions(compile=compile_), m_max=m_max,
                                               guess=seed if seed.success else None)
@@ -517,6 +550,11 @@ def payload(
     summary["config"] = model.config.name if model.config else config
     summary["link_model"] = model.link_model.value
     summary["cost_preset"] = spec.weights.preset
+    if spec.avoidance is not None:
+        summary["avoidance"] = spec.avoidance.method.value
+        clear = None if result.trajectory is None else result.trajectory.clearance
+        summary["min_clearance_m"] = None if clear is None else clear["min_clearance_m"]
+        summary["clearance"] = clear
     if crit is Criterion.FEASIBLE:
         summary["nlp_seed"] = seed_note
     if crit is Criterion.TOUCH:
@@ -544,7 +582,8 @@ def payload(
         if result.trajectory is not None:
             save_trajectory(result.trajectory, out_dir, extra={"payload_study": summary})
             files += ["trajectory.csv"] + _save_figures(model, result.trajectory, out_dir,
-                                                        f"{summary['config']} at {summary['payload_max_kg']:.4g} kg ({crit.value})")
+                                                        f"{summary['config']} at {summary['payload_max_kg']:.4g} kg ({crit.value})",
+                                                        _obstacles(spec))
         else:
             (out_dir / "summary.json").write_text(json.dumps({"payload_study": summary}, indent=2, default=str) + "\n")
         summary["files"] = files
@@ -658,8 +697,10 @@ def compare(
 STUDIES = {
     "paper-case1": "case study 1 (section 4.1): minimum effort, MADL for rigid, linear and nonlinear links",
     "paper-case2": "case study 2 (section 4.2): minimum vibration against minimum effort, linear and nonlinear links",
+    "paper-case3": "case study 3 (section 4.3): MADL with and without the obstacle, and its dependence on eta and rho0",
 }
-DEFAULT_LINK_MODELS = {"paper-case1": "rigid,linear,nonlinear", "paper-case2": "linear,nonlinear"}
+DEFAULT_LINK_MODELS = {"paper-case1": "rigid,linear,nonlinear", "paper-case2": "linear,nonlinear",
+                       "paper-case3": "rigid,linear,nonlinear"}
 
 
 @app.command()
@@ -671,6 +712,7 @@ def run(
     feasible: str = typer.Option("rigid", "--feasible", help="case 1: link models that also get the feasible MADL (comma-separated, 'all' or 'none')"),
     accuracy: float = typer.Option(0.1, "--accuracy", help="case 1: accuracy e of the touch MADL [kg] (the paper's e = 0.1)"),
     after: float = typer.Option(0.5, "--after", help="case 2: length of the free response after tf for the residual vibration [s]"),
+    sweep: bool = typer.Option(True, "--sweep/--no-sweep", help="case 3: also the rigid MADL over eta, rho0 and both base readings"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="result folder (default results/NAME)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
@@ -687,6 +729,11 @@ def run(
     measures (peak and RMS tip deflection, flexural energy during and after),
     and figures like Fig. 8 (paths) and 9 (flexural deflections).
 
+    paper-case3: the touch MADL with and without the obstacle for each link
+    model, figures like Fig. 10a/b (paths around the obstacle, torques), and
+    a sweep of the rigid MADL over the potential's eta and rho0 and the two
+    readings of the base (centre point, footprint).
+
     Example: madl run paper-case1 --modes 1 --out results/paper-case1
     """
     if name not in STUDIES:
@@ -696,6 +743,9 @@ def run(
     out_dir = out_dir or Path("results") / name
     if name == "paper-case2":
         _run_vibration(name, models, modes, after, compile_, out_dir, as_json)
+        return
+    if name == "paper-case3":
+        _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir, as_json)
         return
     if feasible == "all":
         feas = list(models)
@@ -723,6 +773,76 @@ def run(
         out.print(f"written to {out_dir}/", markup=False, highlight=False)
     if not all(r["success"] for r in summary["rows"]):
         err.print("[bold red]error:[/] at least one study failed (see the table)")
+        raise typer.Exit(code=1)
+
+
+def _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir: Path, as_json: bool) -> None:
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from madl.ocp.solution import save_trajectory
+    from madl.plots.trajectory import path_figure, torques_figure
+    from madl.studies.obstacle import obstacle_study, potential_sweep
+
+    try:
+        cfg = _with_modes(load_config(name), modes)
+        with err.status(f"{name} …") as status:
+            rows = obstacle_study(cfg, models, e=accuracy, compile=compile_, progress=lambda t: status.update(t + " …"))
+            sweep_rows = potential_sweep(cfg, e=accuracy, compile=compile_,
+                                         progress=lambda t: status.update(t + " …")) if sweep else []
+    except MadlError as exc:
+        _fail(exc)
+    av = cfg.task.avoidance
+    summary = {"config": cfg.name, "study": STUDIES[name], "modes_per_link": [link.modes for link in cfg.arm.links],
+               "avoidance": av.model_dump(), "obstacles": [o.model_dump() for o in cfg.obstacles],
+               "rows": [r.summary() for r in rows], "sweep": [dataclasses.asdict(r) for r in sweep_rows]}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
+    done = [r for r in rows if r.with_obstacle.trajectory is not None]
+    figures = []
+    if done:
+        items = [(r.model, r.with_obstacle.trajectory, f"{r.link_model}, obstacle") for r in done]
+        items += [(r.model, r.without.trajectory, f"{r.link_model}, no obstacle") for r in done if r.without.trajectory is not None]
+        figs = {"path": path_figure([i[0] for i in items], [i[1] for i in items], [i[2] for i in items],
+                                    f"{name}: paths at the touch MADL (Fig. 10a)", obstacles),
+                "torques": torques_figure([i[0] for i in items], [i[1] for i in items], [i[2] for i in items],
+                                          f"{name}: torques at the touch MADL (Fig. 10b)")}
+        for stem, fig in figs.items():
+            fig.savefig(out_dir / f"{stem}.png", dpi=120)
+            plt.close(fig)
+            figures.append(f"{stem}.png")
+    for r in rows:
+        for tag, res in (("with", r.with_obstacle), ("without", r.without)):
+            if res.trajectory is not None:
+                save_trajectory(res.trajectory, out_dir / f"touch-{tag}-{r.link_model}", extra={"payload_study": res.summary()})
+    summary["figures"] = figures
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if as_json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        def kg(v):
+            return "none" if v is None else f"{v:.4g}"
+
+        table = Table("links", "MADL without [kg]", "MADL with obstacle [kg]", "binding (with)", "min clearance [m]",
+                      "closest part", title=f"{name}: touch MADL, eta = {av.eta:g}, rho0 = {av.rho0:g} m, base: {av.base}")
+        for r in summary["rows"]:
+            table.add_row(r["link_model"], kg(r["madl_without_kg"]), kg(r["madl_with_kg"]), str(r["binding_with"]),
+                          "—" if r["min_clearance_m"] is None else f"{r['min_clearance_m']:.3f}", str(r["closest_part"]))
+        out.print(table)
+        if sweep_rows:
+            st = Table("base", "eta", "rho0 [m]", "rigid MADL [kg]", "binding", "min clearance [m]",
+                       title="rigid touch MADL against the potential's parameters")
+            for r in sweep_rows:
+                st.add_row(r.base, f"{r.eta:g}", f"{r.rho0:g}", kg(r.madl_kg), str(r.binding),
+                           "—" if r.min_clearance_m is None else f"{r.min_clearance_m:.3f}")
+            out.print(st)
+        out.print(f"written to {out_dir}/", markup=False, highlight=False)
+    failed = [r for r in summary["rows"] if not r["success"]]
+    for r in failed:
+        err.print(f"[bold red]error:[/] {r['link_model']}: {r['message_with'] if r['madl_with_kg'] is None else r['message_without']}",
+                  markup=True, highlight=False)
+    if failed:
         raise typer.Exit(code=1)
 
 

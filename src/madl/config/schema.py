@@ -24,6 +24,8 @@ __all__ = [
     "LinkConfig",
     "ArmConfig",
     "PayloadConfig",
+    "ObstacleConfig",
+    "AvoidanceConfig",
     "ActuatorConfig",
     "PoseConfig",
     "TaskPointConfig",
@@ -300,6 +302,40 @@ class CostConfig(StrictModel):
         return value
 
 
+class ObstacleConfig(StrictModel):
+    """A circular obstacle in the plane."""
+
+    centre: list[Finite] = Field(..., description="(x, y) [m]")
+    radius: float = _q("m", gt=0)
+
+    @field_validator("centre")
+    @classmethod
+    def _two(cls, value):
+        if len(value) != 2:
+            raise ValueError(f"has {len(value)} values: must be (x, y)")
+        return value
+
+
+class AvoidanceConfig(StrictModel):
+    """How the solvers keep the robot clear of the obstacles (seed paper, section 3.2).
+
+    The paper does not give η or ρ0; these defaults are ours (docs/case-studies.md
+    shows how case 3 depends on them).
+    """
+
+    method: str = Field("potential", pattern="^(potential|constraint)$",
+                        description="potential: cost term (eq. 3.11), both solvers; constraint: clearance >= margin (direct)")
+    eta: float = _q("N²·m⁴", 1.0, gt=0, description="weight of the repulsive potential")
+    rho0: float = _q("m", 0.2, gt=0, description="influence distance of the potential")
+    potential: str = Field("smooth", pattern="^(smooth|khatib)$",
+                           description="smooth: ½ηρ0(1/ρ − 1/ρ0)³ (C²); khatib: ½η(1/ρ − 1/ρ0)² (eq. 3.11, C¹)")
+    margin: float = _q("m", 0.0, ge=0, description="smallest clearance of the hard constraints")
+    base: str = Field("footprint", pattern="^(footprint|centre)$",
+                      description="footprint: the base rectangle; centre: its centre point only (eq. 3.9 as printed)")
+    link_half_width: float = _q("m", 0.0, ge=0, description="half-width of the links")
+    payload_radius: float = _q("m", 0.0, ge=0, description="radius of the payload disc at the tip")
+
+
 class TaskConfig(StrictModel):
     """A rest-to-rest point-to-point task and its cost."""
 
@@ -313,6 +349,7 @@ class TaskConfig(StrictModel):
         allow_inf_nan=False,
         description="final-state accuracy: h = ½‖terminal error‖² <= epsilon (eq. 3.7, unit weights)",
     )
+    avoidance: AvoidanceConfig = AvoidanceConfig()
 
     @model_validator(mode="after")
     def _start_is_a_state(self):
@@ -333,6 +370,7 @@ class RobotConfig(StrictModel):
     payload: PayloadConfig = PayloadConfig()
     actuators: ActuatorConfig | None = None
     task: TaskConfig | None = None
+    obstacles: list[ObstacleConfig] = Field(default_factory=list, description="circular obstacles of the task")
     notes: dict[str, str] = Field(default_factory=dict, description="assumptions, free text per key")
 
     @model_validator(mode="after")

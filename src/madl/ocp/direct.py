@@ -34,6 +34,7 @@ import numpy as np
 
 from madl.codegen import compiled_with_derivatives
 from madl.errors import ConvergenceError, InputError
+from madl.ocp.avoidance import AvoidMethod, clearance_function
 from madl.ocp.mesh import highest_frequency, intervals_for
 
 # ω_max·h per interval: 0.25 keeps the replayed terminal miss of the fastest mode
@@ -195,6 +196,12 @@ class _Transcription:
             omega = X[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop, :]
             g.append(ca.vec(U + ca.repmat(K2, 1, m) * omega))
             groups.append(("motor bounds", L.nu * m))
+        self.n_clearance = 0
+        if spec.avoidance is not None and spec.avoidance.method is AvoidMethod.CONSTRAINT:
+            cfun, self.clearance_labels = clearance_function(spec.model, spec.avoidance)
+            self.n_clearance = cfun.size1_out(0)
+            g.append(ca.vec(cfun.map(m)(X[: L.nq, :])))  # clearance >= margin at every collocation point
+            groups.append(("clearance", self.n_clearance * m))
         self.groups = groups
         self.weights = weights
         w = ca.vertcat(ca.vec(X), ca.vec(U), *([m_p] if self.payload_free else []))
@@ -221,6 +228,9 @@ class _Transcription:
             K1 = np.tile(spec.bounds.stall_torque, m)
             lbg.append(-K1)
             ubg.append(K1)
+        if self.n_clearance:
+            lbg.append(np.full(self.n_clearance * m, spec.avoidance.margin))
+            ubg.append(np.full(self.n_clearance * m, np.inf))
         self.lbx, self.ubx = lbx, ubx
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.m = m
@@ -273,7 +283,7 @@ def solve_direct(
     n = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval, minimum=100)
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
-           spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), options.scheme,
+           spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), spec.avoidance, options.scheme,
            options.tol, options.max_iter, options.compile, options.print_level, options.ipopt, n, payload_range,
            effort_weight)
     say = progress or (lambda text: None)
@@ -381,10 +391,16 @@ def _violations(tr: _Transcription, spec: OcpSpec, g: np.ndarray) -> list[tuple[
         out.append((f"terminal {name}", float(abs(value)), ""))
     offset += n_term
     if tr.bounded:
-        c = g[offset:].reshape(tr.m, L.nu).T  # rows: actuators
+        c = g[offset : offset + L.nu * tr.m].reshape(tr.m, L.nu).T  # rows: actuators
         excess = np.abs(c) - spec.bounds.stall_torque[:, None]
         for i, name in enumerate(L.u_names):
             k = int(np.argmax(excess[i]))
             out.append((f"motor bound {name}", float(max(excess[i, k], 0.0)), f" at t = {tr.t[k]:.3f} s"))
+        offset += L.nu * tr.m
+    if tr.n_clearance:
+        c = g[offset : offset + tr.n_clearance * tr.m].reshape(tr.m, tr.n_clearance).T
+        short = spec.avoidance.margin - c
+        r, k = np.unravel_index(int(np.argmax(short)), short.shape)
+        out.append((f"clearance of {tr.clearance_labels[r]}", float(max(short[r, k], 0.0)), f" at t = {tr.t[k]:.3f} s"))
     out.sort(key=lambda item: -item[1])
     return out

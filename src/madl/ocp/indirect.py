@@ -109,6 +109,7 @@ class IndirectOptions:
     engine: Engine = Engine.AUTO
     banded_above: int = 60_000
     banded_phase_per_interval: float = 0.25
+    eta_continuation: tuple[float, ...] = (0.01, 0.1)
 
     def __post_init__(self):
         _check_options(
@@ -118,6 +119,8 @@ class IndirectOptions:
         )
         if not self.saturation_widths or any(not (0 < w <= 1) for w in self.saturation_widths):
             raise InputError(f"IndirectOptions.saturation_widths = {self.saturation_widths}: must be values in (0, 1]")
+        if any(not (0 < w < 1) for w in self.eta_continuation):
+            raise InputError(f"IndirectOptions.eta_continuation = {self.eta_continuation}: must be fractions in (0, 1)")
 
 
 @dataclass
@@ -361,6 +364,41 @@ def solve_indirect(
         With costates; replayed.
     """
     options = options or IndirectOptions()
+    if spec.avoidance is not None and not spec.potential_active:
+        raise InputError("task.avoidance.method = constraint: hard clearance constraints belong to the direct solver "
+                         "(--method direct); the indirect solver avoids obstacles through the potential")
+    # continue in eta unless the guess was already solved clear of these obstacles (e.g. a nearby payload)
+    solved_around = guess is not None and guess.clearance is not None and not guess.clearance["collides"]
+    if spec.potential_active and options.eta_continuation and not solved_around:
+        return _solve_with_eta_continuation(spec, options, guess, raise_on_failure, progress)
+    return _solve_indirect_once(spec, options, guess, raise_on_failure, progress)
+
+
+def _solve_with_eta_continuation(spec, options, guess, raise_on_failure, progress) -> Trajectory:
+    """The potential's weight raised in steps, each solve seeded by the last (eq. 3.11 is stiff near ρ0)."""
+    import dataclasses
+
+    say = progress or (lambda text: None)
+    start = time.perf_counter()
+    av = spec.avoidance
+    steps = []
+    for frac in (*options.eta_continuation, 1.0):
+        say(f"potential weight {frac:g}·eta")
+        sub = spec if frac == 1.0 else spec.with_avoidance(dataclasses.replace(av, eta=frac * av.eta))
+        traj = _solve_indirect_once(sub, options, guess, False, progress)
+        steps.append(f"{frac:g}·eta: {traj.status.value}")
+        # the intermediate problems may graze the obstacle: only their convergence matters for the chain
+        if traj.status not in (SolveStatus.SUCCESS, SolveStatus.COLLISION):
+            break
+        guess = traj
+    traj = dataclasses.replace(traj, message=f"{traj.message}; continuation in eta: {', '.join(steps)}",
+                               solve_time_s=time.perf_counter() - start)
+    if raise_on_failure and not traj.success:
+        raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)
+    return traj
+
+
+def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Trajectory:
     say = progress or (lambda text: None)
     L = spec.layout
     start = time.perf_counter()

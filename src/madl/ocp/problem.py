@@ -149,6 +149,8 @@ class OcpSpec:
         [m_p, J_p] [kg, kg·m²].
     epsilon
         Terminal accuracy: h <= epsilon (eq. 3.7).
+    avoidance
+        Obstacles and the way to avoid them (:mod:`madl.ocp.avoidance`), or None.
     """
 
     model: Model
@@ -160,6 +162,7 @@ class OcpSpec:
     impose_bounds: bool
     payload: np.ndarray
     epsilon: float = 1e-4
+    avoidance: object | None = None  # madl.ocp.avoidance.Avoidance
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -169,6 +172,16 @@ class OcpSpec:
     def with_payload(self, payload_mass: float, payload_inertia: float | None = None) -> "OcpSpec":
         """The same problem with another payload."""
         return replace(self, payload=self.model.payload_vector(payload_mass, payload_inertia), _cache={})
+
+    def with_avoidance(self, avoidance) -> "OcpSpec":
+        """The same problem with other obstacles or avoidance settings (None: no obstacles)."""
+        return replace(self, avoidance=avoidance, _cache={})
+
+    @property
+    def potential_active(self) -> bool:
+        from madl.ocp.avoidance import AvoidMethod
+
+        return self.avoidance is not None and self.avoidance.method is AvoidMethod.POTENTIAL
 
     def with_bounds(self, impose: bool) -> "OcpSpec":
         if impose and self.bounds is None:
@@ -180,9 +193,12 @@ class OcpSpec:
         """L(x, u) of eq. 3.1 (symbolic)."""
         L, w = self.layout, self.weights
         q, v = x[: L.nq], x[L.nq :]
-        return 0.5 * (
-            ca.dot(ca.DM(w.Wp) * q, q) + ca.dot(ca.DM(w.Wv) * v, v) + ca.dot(ca.DM(w.R) * u, u)
-        )
+        cost = 0.5 * (ca.dot(ca.DM(w.Wp) * q, q) + ca.dot(ca.DM(w.Wv) * v, v) + ca.dot(ca.DM(w.R) * u, u))
+        if self.potential_active:
+            from madl.ocp.avoidance import potential_sx
+
+            cost = cost + potential_sx(self.model, self.avoidance, q)  # eq. 3.11
+        return cost
 
     def omega_sx(self, x: ca.SX) -> ca.SX:
         L = self.layout
@@ -228,11 +244,20 @@ class OcpSpec:
         """Integrand split into its terms (effort, position, rate), each (N,)."""
         L, w = self.layout, self.weights
         q, v = x[: L.nq], x[L.nq :]
-        return {
+        terms = {
             "effort": 0.5 * np.einsum("i,in->n", w.R, u * u),
             "position": 0.5 * np.einsum("i,in->n", w.Wp, q * q),
             "rate": 0.5 * np.einsum("i,in->n", w.Wv, v * v),
         }
+        if self.potential_active:
+            if "U_obs" not in self._cache:
+                from madl.ocp.avoidance import potential_sx
+
+                qs = ca.SX.sym("q", L.nq)
+                self._cache["U_obs"] = ca.Function("obstacle_potential", [qs],
+                                                   [potential_sx(self.model, self.avoidance, qs)])
+            terms["obstacle"] = np.array(self._cache["U_obs"].map(q.shape[1])(q)).ravel()
+        return terms
 
 
 def _goal_guess_free(model: Model, cfg: RobotConfig, x_start: np.ndarray) -> np.ndarray:
@@ -314,10 +339,39 @@ def build_spec(
         impose_bounds=impose_bounds,
         payload=model.payload_vector(payload_mass),
         epsilon=float(cfg.task.epsilon),
+        avoidance=_avoidance(model, cfg, x0, terminal.x_goal),
     )
     if not np.all(np.isfinite(spec.x0)) or not np.all(np.isfinite(spec.terminal.x_goal)):
         raise InputError("task: start or goal state is not finite")
     return spec
+
+
+def _avoidance(model: Model, cfg: RobotConfig, x0: np.ndarray, x_goal: np.ndarray):
+    """The task's obstacles; refused when one already touches the robot at the start or the goal."""
+    from madl.ocp.avoidance import Avoidance, clearance_report
+
+    av = Avoidance.from_config(cfg)
+    if av is None:
+        return None
+    for which, x in (("start", x0), ("goal", x_goal)):
+        rep = clearance_report(model, av, np.zeros(1), x[:, None])
+        if rep["min_clearance_m"] <= 0.0:
+            part = rep["part"]
+            k = rep["parts"][part]["obstacle"]
+            o = cfg.obstacles[k]
+            raise ConfigError(
+                f"obstacles[{k}] (centre {tuple(o.centre)} m, radius {o.radius} m) overlaps the robot's {part} "
+                f"at the task's {which} pose (clearance {rep['min_clearance_m']:.3g} m): move or shrink it"
+            )
+    if av.method.value == "constraint":
+        for which, x in (("start", x0), ("goal", x_goal)):
+            rep = clearance_report(model, av, np.zeros(1), x[:, None])
+            if rep["min_clearance_m"] < av.margin:
+                raise ConfigError(
+                    f"task.avoidance.margin = {av.margin} m: the {which} pose is only {rep['min_clearance_m']:.3g} m "
+                    f"from an obstacle ({rep['part']}); the margin must be below that"
+                )
+    return av
 
 
 def _wheel_guess(model: Model, x0: np.ndarray, x_goal: np.ndarray) -> np.ndarray:

@@ -28,6 +28,7 @@ class SolveStatus(enum.Enum):
     NOT_CONVERGED = "not_converged"  # the solver itself failed
     INFEASIBLE = "infeasible"  # the NLP reports the constraints cannot be met
     REPLAY_MISS = "replay_miss"  # converged, but the replayed torques miss the goal
+    COLLISION = "collision"  # converged, but a part of the robot enters an obstacle
     BOUND_VIOLATED = "bound_violated"  # bounds imposed, yet the torques leave the envelope
 
 
@@ -118,6 +119,7 @@ class Trajectory:
     x_units: list
     replay: Replay | None = None
     solver_stats: dict = field(default_factory=dict)
+    clearance: dict | None = None  # madl.ocp.avoidance.clearance_report, with obstacles
 
     @property
     def success(self) -> bool:
@@ -150,6 +152,8 @@ class Trajectory:
             "h": self.h,
             "epsilon": self.epsilon,
             "replay_h": None if rep is None else rep.h,
+            "min_clearance_m": None if self.clearance is None else self.clearance["min_clearance_m"],
+            "clearance": self.clearance,
             "replay_terminal_residual": None if rep is None else float(np.max(np.abs(rep.terminal_error))),
             "collocation_residual": self.collocation_residual,
             "max_torque_ratio": self.max_torque_ratio,
@@ -245,6 +249,11 @@ def finish(
     if do_replay and converged:
         tr, ur = replay_torques if replay_torques is not None else (t, u)
         rep = replay(spec, tr, ur, x, t_eval=t, compile=compile)
+    clearance = None
+    if spec.avoidance is not None and converged:
+        from madl.ocp.avoidance import clearance_report
+
+        clearance = clearance_report(spec.model, spec.avoidance, t, x)
     status = SolveStatus.SUCCESS
     if not converged:
         status = status_if_failed
@@ -255,6 +264,11 @@ def finish(
             f"{message}; but the replayed torques miss the goal: h = {rep.h:.3g} > epsilon = {spec.epsilon:g} "
             f"(worst {spec.terminal_names()[worst]} off by {rep.terminal_error[worst]:.3g})"
         )
+    elif clearance is not None and clearance["collides"]:
+        status = SolveStatus.COLLISION
+        c = clearance
+        message = (f"{message}; but the robot's {c['part']} enters obstacle {c['parts'][c['part']]['obstacle']} "
+                   f"(clearance {c['min_clearance_m']:.3g} m at t = {c['time_s']:.3f} s)")
     elif spec.impose_bounds and rmax is not None and rmax > 1.0 + 1e-3:
         status = SolveStatus.BOUND_VIOLATED
         message = f"{message}; but {actuator} uses {rmax:.4f} of its envelope at t = {t_bind:.3f} s"
@@ -293,6 +307,7 @@ def finish(
         terminal_names=spec.terminal_names(),
         replay=rep,
         solver_stats=dict(solver_stats or {}),
+        clearance=clearance,
     )
 
 
@@ -422,4 +437,5 @@ def load_trajectory(folder: str | Path) -> Trajectory:
             x_final=np.asarray(rep["x_final"], float),
         ),
         solver_stats=record.get("solver_stats", {}),
+        clearance=s.get("clearance"),
     )

@@ -75,6 +75,16 @@ def _draw_paths(ax, items, obstacles=()) -> None:
         draw_robot(ax, model, q[:, -1], color=c, alpha=0.8)
         if k == 0:
             ax.annotate("B", tip[:, -1], textcoords="offset points", xytext=(6, 6))
+    if len(obstacles):
+        # the base footprint along the path, where it matters: near the obstacles
+        for k, (model, traj, label) in enumerate(items):
+            if model.layout.fixed_base:
+                continue
+            idx = {name: j for j, name in enumerate(model.point_labels)}
+            corners = [idx["corner_fl"], idx["corner_fr"], idx["corner_rr"], idx["corner_rl"], idx["corner_fl"]]
+            for j in np.linspace(0, traj.t.size - 1, 9).astype(int)[1:-1]:
+                pts = model.body_points(traj.x[: model.layout.nq, j])[:, corners]
+                ax.plot(pts[0], pts[1], color=_color(label, k), lw=0.6, alpha=0.35)
     for centre, radius in obstacles:
         ax.add_patch(plt.Circle(centre, radius, color="k", alpha=0.6))
     ax.set_aspect("equal")
