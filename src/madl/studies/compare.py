@@ -82,7 +82,10 @@ def compare_link_models(
             say(f"{lm.value}: feasible NLP")
             from madl.ocp.direct import DirectOptions
 
-            # seeded from the touch trajectory: inside the bounds, at the heaviest payload found so far
-            feas = max_feasible_payload(spec, DirectOptions(compile=compile), guess=touch.trajectory)
+            # seeded from the unbounded optimum at m_min, as `madl payload --criterion feasible` is. The NLP is
+            # not convex: on rigid case 1 this seed gives 24.30 kg, the touch trajectory 21.27 kg (both feasible)
+            first = touch.attempts[0] if touch.attempts and touch.attempts[0].converged else None
+            feas = max_feasible_payload(spec, DirectOptions(compile=compile),
+                                        guess=None if first is None else first.trajectory)
         rows.append(ModelRow(lm.value, model, touch, feas))
     return rows
