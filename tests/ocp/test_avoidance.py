@@ -102,7 +102,9 @@ def test_both_methods_end_collision_free_and_agree_on_the_potential_problem(solv
     assert indirect.cost == pytest.approx(direct.cost, rel=1e-5)
     assert indirect.cost_terms["obstacle"] == pytest.approx(direct.cost_terms["obstacle"], rel=1e-3)
     # the hard constraint is met, and active: the cheapest path grazes the margin
-    assert constrained.clearance["min_clearance_m"] == pytest.approx(MARGIN, abs=1e-6)
+    assert constrained.clearance["min_clearance_on_grid_m"] == pytest.approx(MARGIN, abs=1e-6)
+    # between the collocation points (the replayed motion at interval midpoints) it dips only slightly below
+    assert MARGIN - 1e-4 < constrained.clearance["min_clearance_between_m"] <= MARGIN + 1e-6
     assert constrained.cost < direct.cost  # the potential keeps a wider berth than it must
 
 
@@ -112,7 +114,8 @@ def test_reported_clearance_matches_an_independent_geometric_check_on_the_saved_
         save_trajectory(traj, tmp_path / str(k))
         back = load_trajectory(tmp_path / str(k))
         numpy_min = float(np.min(_numpy_clearance(cfg, back.x)))
-        assert back.clearance["min_clearance_m"] == pytest.approx(numpy_min, abs=2e-6)
+        assert back.clearance["min_clearance_on_grid_m"] == pytest.approx(numpy_min, abs=2e-6)
+        assert back.clearance["min_clearance_m"] <= back.clearance["min_clearance_on_grid_m"]
 
 
 def test_a_collision_is_a_failed_solve(case3):

@@ -204,6 +204,25 @@ def _binding(spec, t, x, u):
     return spec.bounds.lower(omega), spec.bounds.upper(omega), ratio, float(ratio[i, k]), L.u_names[i], float(t[k])
 
 
+def _clearance(spec, t, x, torques, compile) -> dict:
+    """Each part's smallest clearance on the solver's grid and, between its points, on the replayed motion."""
+    from madl.ocp.avoidance import clearance_report
+    from madl.sim.simulate import Integrator, TorqueTable, simulate
+
+    on_grid = clearance_report(spec.model, spec.avoidance, t, x)
+    t_mid = 0.5 * (t[:-1] + t[1:])
+    sim = simulate(spec.model, spec.x0, TorqueTable(*torques), float(t[-1]), payload=spec.payload, t_eval=t_mid,
+                   method=Integrator.CVODES, rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile)
+    if not sim.success:
+        return {**on_grid, "between_points": "not checked: the replay failed"}
+    between = clearance_report(spec.model, spec.avoidance, t_mid, sim.x)
+    worst = between if between["min_clearance_m"] < on_grid["min_clearance_m"] else on_grid
+    parts = {name: min(on_grid["parts"][name], between["parts"][name], key=lambda r: r["min_clearance_m"])
+             for name in on_grid["parts"]}
+    return {**worst, "parts": parts, "between_points": "checked on the replayed motion at interval midpoints",
+            "min_clearance_on_grid_m": on_grid["min_clearance_m"], "min_clearance_between_m": between["min_clearance_m"]}
+
+
 def finish(
     spec,
     *,
@@ -251,9 +270,7 @@ def finish(
         rep = replay(spec, tr, ur, x, t_eval=t, compile=compile)
     clearance = None
     if spec.avoidance is not None and converged:
-        from madl.ocp.avoidance import clearance_report
-
-        clearance = clearance_report(spec.model, spec.avoidance, t, x)
+        clearance = _clearance(spec, t, x, replay_torques if replay_torques is not None else (t, u), compile)
     status = SolveStatus.SUCCESS
     if not converged:
         status = status_if_failed
