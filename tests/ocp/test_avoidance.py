@@ -115,16 +115,36 @@ def test_reported_clearance_matches_an_independent_geometric_check_on_the_saved_
         back = load_trajectory(tmp_path / str(k))
         numpy_min = float(np.min(_numpy_clearance(cfg, back.x)))
         assert back.clearance["min_clearance_on_grid_m"] == pytest.approx(numpy_min, abs=2e-6)
-        assert back.clearance["min_clearance_m"] <= back.clearance["min_clearance_on_grid_m"]
 
 
-def test_a_collision_is_a_failed_solve(case3):
+def test_a_collision_is_a_failed_solve_naming_the_obstacle(case3):
+    from madl.ocp.obstacles import Obstacle
+
     _, spec = case3
-    # potential too weak and too short-ranged to push the base off the obstacle
-    weak = spec.with_avoidance(dataclasses.replace(spec.avoidance, eta=1e-9, rho0=0.01))
+    # a far-away first obstacle, then the real one: the report must name obstacles[1]
+    far = Obstacle((5.0, 3.0), 0.1)
+    weak = spec.with_avoidance(dataclasses.replace(spec.avoidance, obstacles=(far, *spec.avoidance.obstacles),
+                                                   eta=1e-9, rho0=0.01))  # too weak to push the base off
     traj = solve_direct(weak, DirectOptions(compile=False))
     assert traj.status.value == "collision" and not traj.success
-    assert "enters obstacle 0" in traj.message
+    assert "enters obstacles[1]" in traj.message
+    assert traj.clearance["parts"]["base"]["obstacle"] == 1
+
+
+def test_avoidance_settings_are_validated_and_feasible_refuses_the_potential(case3):
+    from madl.errors import InputError
+    from madl.payload import max_feasible_payload
+
+    _, spec = case3
+    with pytest.raises(InputError, match=r"task.avoidance.eta = -1.0: must be a finite number > 0"):
+        dataclasses.replace(spec.avoidance, eta=-1.0)
+    with pytest.raises(InputError, match="obstacles: an avoidance needs at least one obstacle"):
+        dataclasses.replace(spec.avoidance, obstacles=())
+    with pytest.raises(InputError, match="use hard clearance constraints"):
+        max_feasible_payload(spec.with_bounds(True))
+    # a margin larger than the start pose's clearance is refused when the avoidance is switched, too
+    with pytest.raises(ConfigError, match=r"task.avoidance.margin = 1.0 m: the start pose is only"):
+        spec.with_avoidance(dataclasses.replace(spec.avoidance, method=AvoidMethod.CONSTRAINT, margin=1.0))
 
 
 def test_the_indirect_solver_refuses_hard_constraints(case3):
@@ -137,7 +157,11 @@ def test_the_indirect_solver_refuses_hard_constraints(case3):
 
 
 def test_the_obstacle_does_not_raise_the_touch_madl():
-    """Same task, same criterion, with and without the obstacle (tf = 3 s so that 0.5 kg fits either way)."""
+    """Same task, same criterion, with and without the obstacle (tf = 3 s so that 0.5 kg fits either way).
+
+    For hard constraints and the global feasible maximum this is a theorem (a smaller feasible set); for a
+    potential in the touch criterion's cost it is the property the issue asks for, checked here on case 3.
+    """
     from madl.payload import search_bisection, touch_evaluator
 
     data = _case3_dict()

@@ -371,6 +371,10 @@ def _apply_avoid(spec, avoid: Optional[str]):
 
 
 def _obstacles(spec) -> list:
+    """Obstacles to draw: the config's, also when --avoid none ignores them in the solve."""
+    cfg = spec.model.config
+    if cfg is not None and cfg.obstacles:
+        return [(tuple(o.centre), o.radius) for o in cfg.obstacles]
     return [] if spec.avoidance is None else [(o.centre, o.radius) for o in spec.avoidance.obstacles]
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from madl.errors import ConfigError
+from madl.errors import InputError
 from madl.model.dynamics import SAMPLES_PER_LINK
 from madl.ocp.obstacles import (Obstacle, clearance_point, clearance_rectangle, khatib_potential,
                                 segment_clearances, smooth_potential)
@@ -91,6 +91,18 @@ class Avoidance:
     link_half_width: float = 0.0
     payload_radius: float = 0.0
     base_footprint: bool = True  # False: the base is its centre point (eq. 3.9 as printed)
+
+    def __post_init__(self):
+        if not self.obstacles:
+            raise InputError("obstacles: an avoidance needs at least one obstacle")
+        for name in ("eta", "rho0"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"task.avoidance.{name} = {value}: must be a finite number > 0")
+        for name in ("margin", "link_half_width", "payload_radius"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise InputError(f"task.avoidance.{name} = {value} m: must be a finite number >= 0")
 
     @classmethod
     def from_config(cls, config) -> "Avoidance | None":
@@ -160,7 +172,7 @@ def clearance_report(model, avoidance: Avoidance, t: np.ndarray, x: np.ndarray) 
     q = np.asarray(x, dtype=float)[: model.layout.nq]
     C = np.array(fn.map(q.shape[1])(q))  # (n, N)
     if not np.all(np.isfinite(C)):
-        raise ConfigError("clearance: NaN in the robot's geometry along the trajectory")
+        raise InputError("clearance: the trajectory's states give NaN positions (the states are not finite)")
     per_obstacle = len(labels) // len(avoidance.obstacles)
     parts = {}
     for name in dict.fromkeys(labels):

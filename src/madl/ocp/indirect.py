@@ -368,7 +368,8 @@ def solve_indirect(
         raise InputError("task.avoidance.method = constraint: hard clearance constraints belong to the direct solver "
                          "(--method direct); the indirect solver avoids obstacles through the potential")
     # continue in eta unless the guess was already solved clear of these obstacles (e.g. a nearby payload)
-    solved_around = guess is not None and guess.clearance is not None and not guess.clearance["collides"]
+    solved_around = (guess is not None and guess.clearance is not None and not guess.clearance["collides"]
+                     and guess.solver_stats.get("avoidance") == repr(spec.avoidance))
     if spec.potential_active and options.eta_continuation and not solved_around:
         return _solve_with_eta_continuation(spec, options, guess, raise_on_failure, progress)
     return _solve_indirect_once(spec, options, guess, raise_on_failure, progress)
@@ -379,20 +380,24 @@ def _solve_with_eta_continuation(spec, options, guess, raise_on_failure, progres
     import dataclasses
 
     say = progress or (lambda text: None)
-    start = time.perf_counter()
     av = spec.avoidance
-    steps = []
-    for frac in (*options.eta_continuation, 1.0):
+    steps, spent, iterations = [], 0.0, 0
+    for frac in (*sorted(options.eta_continuation), 1.0):
         say(f"potential weight {frac:g}·eta")
-        sub = spec if frac == 1.0 else spec.with_avoidance(dataclasses.replace(av, eta=frac * av.eta))
+        sub = spec if frac == 1.0 else dataclasses.replace(spec, avoidance=dataclasses.replace(av, eta=frac * av.eta),
+                                                           _cache={})
         traj = _solve_indirect_once(sub, options, guess, False, progress)
+        spent, iterations = spent + traj.solve_time_s, iterations + traj.iterations
         steps.append(f"{frac:g}·eta: {traj.status.value}")
-        # the intermediate problems may graze the obstacle: only their convergence matters for the chain
-        if traj.status not in (SolveStatus.SUCCESS, SolveStatus.COLLISION):
+        # an intermediate problem may graze the obstacle or miss its replay: it still seeds the next one
+        if traj.status in (SolveStatus.NOT_CONVERGED, SolveStatus.INFEASIBLE):
             break
         guess = traj
+    if frac != 1.0:  # stopped early: the result is a failure of the real problem, not a solution of a weaker one
+        traj = dataclasses.replace(traj, status=SolveStatus.NOT_CONVERGED)
     traj = dataclasses.replace(traj, message=f"{traj.message}; continuation in eta: {', '.join(steps)}",
-                               solve_time_s=time.perf_counter() - start)
+                               solve_time_s=spent, iterations=iterations,
+                               solver_stats={**traj.solver_stats, "eta_steps": steps})
     if raise_on_failure and not traj.success:
         raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)
     return traj

@@ -174,7 +174,13 @@ class OcpSpec:
         return replace(self, payload=self.model.payload_vector(payload_mass, payload_inertia), _cache={})
 
     def with_avoidance(self, avoidance) -> "OcpSpec":
-        """The same problem with other obstacles or avoidance settings (None: no obstacles)."""
+        """The same problem with other obstacles or avoidance settings (None: no obstacles).
+
+        Raises ConfigError when an obstacle already touches the robot at the start or at a fixed
+        goal pose, or (hard constraints) lies within the margin there.
+        """
+        if avoidance is not None:
+            _check_poses(self, avoidance)
         return replace(self, avoidance=avoidance, _cache={})
 
     @property
@@ -339,39 +345,36 @@ def build_spec(
         impose_bounds=impose_bounds,
         payload=model.payload_vector(payload_mass),
         epsilon=float(cfg.task.epsilon),
-        avoidance=_avoidance(model, cfg, x0, terminal.x_goal),
     )
     if not np.all(np.isfinite(spec.x0)) or not np.all(np.isfinite(spec.terminal.x_goal)):
         raise InputError("task: start or goal state is not finite")
-    return spec
+    from madl.ocp.avoidance import Avoidance
+
+    return spec.with_avoidance(Avoidance.from_config(cfg))
 
 
-def _avoidance(model: Model, cfg: RobotConfig, x0: np.ndarray, x_goal: np.ndarray):
-    """The task's obstacles; refused when one already touches the robot at the start or the goal."""
-    from madl.ocp.avoidance import Avoidance, clearance_report
+def _check_poses(spec: "OcpSpec", av) -> None:
+    """Refuse obstacles that already touch the robot at the start or at a fixed goal pose (or within the margin)."""
+    from madl.ocp.avoidance import AvoidMethod, clearance_report
 
-    av = Avoidance.from_config(cfg)
-    if av is None:
-        return None
-    for which, x in (("start", x0), ("goal", x_goal)):
-        rep = clearance_report(model, av, np.zeros(1), x[:, None])
+    poses = [("start", spec.x0)]
+    if spec.terminal.tip_goal is None:  # a free goal's pose is only a guess: only its tip is fixed
+        poses.append(("goal", spec.terminal.x_goal))
+    for which, x in poses:
+        rep = clearance_report(spec.model, av, np.zeros(1), x[:, None])
+        part = rep["part"]
+        k = rep["parts"][part]["obstacle"]
+        o = av.obstacles[k]
         if rep["min_clearance_m"] <= 0.0:
-            part = rep["part"]
-            k = rep["parts"][part]["obstacle"]
-            o = cfg.obstacles[k]
             raise ConfigError(
                 f"obstacles[{k}] (centre {tuple(o.centre)} m, radius {o.radius} m) overlaps the robot's {part} "
                 f"at the task's {which} pose (clearance {rep['min_clearance_m']:.3g} m): move or shrink it"
             )
-    if av.method.value == "constraint":
-        for which, x in (("start", x0), ("goal", x_goal)):
-            rep = clearance_report(model, av, np.zeros(1), x[:, None])
-            if rep["min_clearance_m"] < av.margin:
-                raise ConfigError(
-                    f"task.avoidance.margin = {av.margin} m: the {which} pose is only {rep['min_clearance_m']:.3g} m "
-                    f"from an obstacle ({rep['part']}); the margin must be below that"
-                )
-    return av
+        if av.method is AvoidMethod.CONSTRAINT and rep["min_clearance_m"] < av.margin:
+            raise ConfigError(
+                f"task.avoidance.margin = {av.margin} m: the {which} pose is only {rep['min_clearance_m']:.3g} m "
+                f"from obstacles[{k}] ({part}); the margin must be below that"
+            )
 
 
 def _wheel_guess(model: Model, x0: np.ndarray, x_goal: np.ndarray) -> np.ndarray:

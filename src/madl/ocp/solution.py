@@ -204,12 +204,14 @@ def _binding(spec, t, x, u):
     return spec.bounds.lower(omega), spec.bounds.upper(omega), ratio, float(ratio[i, k]), L.u_names[i], float(t[k])
 
 
-def _clearance(spec, t, x, torques, compile) -> dict:
+def _clearance(spec, t, x, torques, compile, between: bool = True) -> dict:
     """Each part's smallest clearance on the solver's grid and, between its points, on the replayed motion."""
     from madl.ocp.avoidance import clearance_report
     from madl.sim.simulate import Integrator, TorqueTable, simulate
 
     on_grid = clearance_report(spec.model, spec.avoidance, t, x)
+    if not between:
+        return {**on_grid, "between_points": "not checked (no replay)", "min_clearance_on_grid_m": on_grid["min_clearance_m"]}
     t_mid = 0.5 * (t[:-1] + t[1:])
     sim = simulate(spec.model, spec.x0, TorqueTable(*torques), float(t[-1]), payload=spec.payload, t_eval=t_mid,
                    method=Integrator.CVODES, rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile)
@@ -270,7 +272,8 @@ def finish(
         rep = replay(spec, tr, ur, x, t_eval=t, compile=compile)
     clearance = None
     if spec.avoidance is not None and converged:
-        clearance = _clearance(spec, t, x, replay_torques if replay_torques is not None else (t, u), compile)
+        clearance = _clearance(spec, t, x, replay_torques if replay_torques is not None else (t, u), compile,
+                               between=do_replay)
     status = SolveStatus.SUCCESS
     if not converged:
         status = status_if_failed
@@ -281,10 +284,12 @@ def finish(
             f"{message}; but the replayed torques miss the goal: h = {rep.h:.3g} > epsilon = {spec.epsilon:g} "
             f"(worst {spec.terminal_names()[worst]} off by {rep.terminal_error[worst]:.3g})"
         )
+        if clearance is not None and clearance["collides"]:
+            message += f"; it also enters obstacles[{clearance['parts'][clearance['part']]['obstacle']}]"
     elif clearance is not None and clearance["collides"]:
         status = SolveStatus.COLLISION
         c = clearance
-        message = (f"{message}; but the robot's {c['part']} enters obstacle {c['parts'][c['part']]['obstacle']} "
+        message = (f"{message}; but the robot's {c['part']} enters obstacles[{c['parts'][c['part']]['obstacle']}] "
                    f"(clearance {c['min_clearance_m']:.3g} m at t = {c['time_s']:.3f} s)")
     elif spec.impose_bounds and rmax is not None and rmax > 1.0 + 1e-3:
         status = SolveStatus.BOUND_VIOLATED
@@ -323,7 +328,7 @@ def finish(
         u_names=list(spec.layout.u_names),
         terminal_names=spec.terminal_names(),
         replay=rep,
-        solver_stats=dict(solver_stats or {}),
+        solver_stats={**(solver_stats or {}), "avoidance": None if spec.avoidance is None else repr(spec.avoidance)},
         clearance=clearance,
     )
 

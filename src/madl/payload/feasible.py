@@ -51,6 +51,9 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
     """
     if spec.bounds is None:
         raise InputError("actuators: the feasible criterion needs motor envelopes ([actuators] stall_torque, slope)")
+    if spec.potential_active:
+        raise InputError("task.avoidance.method = potential: the feasible criterion maximises the payload, so a cost "
+                         "term cannot keep the robot clear; use hard clearance constraints (--avoid constraint)")
     start = time.perf_counter()
     bounded = spec.with_bounds(True)
     opts = options or DirectOptions()

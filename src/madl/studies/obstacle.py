@@ -88,6 +88,8 @@ def potential_sweep(config: RobotConfig, *, etas=(1e-3, 1e-2, 1e-1, 1.0), rho0s=
                     bases=("centre", "footprint"), e: float = 0.1, compile: bool = True,
                     progress: Callable[[str], None] | None = None) -> list[SweepRow]:
     """Rigid-link touch MADL (direct solves, fast) for each base reading, η and ρ0."""
+    if not config.obstacles:
+        raise ConfigError("obstacles: the sweep needs at least one [[obstacles]] entry")
     say = progress or (lambda text: None)
     spec = build_spec(build_model(config, LinkModel.RIGID), impose_bounds=False)
     rows = []
