@@ -698,6 +698,41 @@ def compare(
         raise typer.Exit(code=1)
 
 
+@app.command()
+def animate(
+    folder: Path = typer.Argument(..., help="a trajectory folder (summary.json + trajectory.csv) written with --out"),
+    config: str = typer.Option(..., "--config", help="the config (file or bundled name) the trajectory was solved for"),
+    modes: Optional[int] = typer.Option(None, "--modes", help="modes per link, if the solve overrode them (--modes)"),
+    fmt: str = typer.Option("gif", "--format", help="gif (Pillow) or mp4 (needs ffmpeg)"),
+    deflection_scale: float = typer.Option(1.0, "--deflection-scale", help="exaggerate the link deflection by this factor"),
+    frames: int = typer.Option(60, "--frames", help="number of frames"),
+    fps: int = typer.Option(15, "--fps", help="frames per second"),
+    out_file: Optional[Path] = typer.Option(None, "--out", help="animation file (default FOLDER/animation.FORMAT)"),
+) -> None:
+    """Animate a saved trajectory: the base moving, the links deflected, obstacles, torque ratios.
+
+    Example: madl animate results/paper-case1/touch-nonlinear --config paper-case1 --modes 1 --deflection-scale 10
+    """
+    from madl.config.schema import LinkModel
+    from madl.model.model import build_model
+    from madl.ocp.solution import load_trajectory
+    from madl.plots.animation import animate_trajectory
+
+    try:
+        traj = load_trajectory(folder)
+        cfg = _with_modes(load_config(config), modes)
+        model = build_model(cfg, LinkModel(traj.link_model))
+        obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
+        influence = cfg.task.avoidance.rho0 if cfg.task is not None and cfg.obstacles else None
+        target = out_file or folder / f"animation.{fmt}"
+        with err.status(f"rendering {frames} frames …"):
+            path = animate_trajectory(model, traj, target, fmt=fmt, frames=frames, fps=fps,
+                                      deflection_scale=deflection_scale, obstacles=obstacles, influence=influence)
+    except MadlError as exc:
+        _fail(exc)
+    out.print(f"written {path}", markup=False, highlight=False)
+
+
 STUDIES = {
     "paper-case1": "case study 1 (section 4.1): minimum effort, MADL for rigid, linear and nonlinear links",
     "paper-case2": "case study 2 (section 4.2): minimum vibration against minimum effort, linear and nonlinear links",
