@@ -430,7 +430,7 @@ def solve(
     if out_dir is not None:
         from madl.ocp.solution import save_trajectory
 
-        save_trajectory(traj, out_dir, extra={"config": model.config.name if model.config else config})
+        save_trajectory(traj, out_dir, extra={"config": model.config.name if model.config else config}, config=model.config)
         summary["figures"] = _save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})",
                                            _obstacles(spec))
         summary["out_dir"] = str(out_dir)
@@ -584,7 +584,7 @@ def payload(
         if scan_attempts:
             files.append(_scan_figure(scan_attempts + list(rows), out_dir))
         if result.trajectory is not None:
-            save_trajectory(result.trajectory, out_dir, extra={"payload_study": summary})
+            save_trajectory(result.trajectory, out_dir, extra={"payload_study": summary}, config=model.config)
             files += ["trajectory.csv"] + _save_figures(model, result.trajectory, out_dir,
                                                         f"{summary['config']} at {summary['payload_max_kg']:.4g} kg ({crit.value})",
                                                         _obstacles(spec))
@@ -637,10 +637,11 @@ def _compare_output(cfg, rows, out_dir: Optional[Path], title: str) -> dict:
                 plt.close(fig)
             summary["figures"] = [f"{stem}.png" for stem in figs]
         for r in done:
-            save_trajectory(r.touch.trajectory, out_dir / f"touch-{r.link_model}", extra={"payload_study": r.touch.summary()})
+            save_trajectory(r.touch.trajectory, out_dir / f"touch-{r.link_model}", extra={"payload_study": r.touch.summary()},
+                            config=cfg)
             if r.feasible is not None and r.feasible.trajectory is not None:
                 save_trajectory(r.feasible.trajectory, out_dir / f"feasible-{r.link_model}",
-                                extra={"payload_study": r.feasible.summary()})
+                                extra={"payload_study": r.feasible.summary()}, config=cfg)
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
         summary["out_dir"] = str(out_dir)
     return summary
@@ -698,10 +699,62 @@ def compare(
         raise typer.Exit(code=1)
 
 
+def _folder_config(folder: Path, config: Optional[str], modes: Optional[int]):
+    """The config given, else the one saved in the folder; with --modes applied."""
+    from madl.errors import InputError
+    from madl.ocp.solution import saved_config
+
+    if config is not None:
+        return _with_modes(load_config(config), modes)
+    cfg = saved_config(folder)
+    if cfg is None:
+        raise InputError(f"{folder}: this folder holds no config_as_solved (written by an older madl); pass --config")
+    return _with_modes(cfg, modes)
+
+
+@app.command()
+def show(
+    folder: Path = typer.Argument(..., help="a trajectory folder (summary.json + trajectory.csv) written with --out"),
+    config: Optional[str] = typer.Option(None, "--config", help="the config, if the folder holds none"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="regenerate the figures into the folder"),
+    as_json: bool = typer.Option(False, "--json", help="print the saved summary as one JSON object"),
+) -> None:
+    """Re-print a saved trajectory's summary and regenerate its figures, without solving anything.
+
+    Example: madl show results/paper-case1/touch-rigid
+    """
+    from madl.config.schema import LinkModel
+    from madl.model.model import build_model
+    from madl.ocp.solution import load_trajectory
+
+    try:
+        traj = load_trajectory(folder)
+        record = json.loads((folder / "summary.json").read_text())
+        summary = traj.summary()
+        names = []
+        if figures:
+            cfg = _folder_config(folder, config, None)
+            model = build_model(cfg, LinkModel(traj.link_model))
+            obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
+            names = _save_figures(model, traj, folder, f"{cfg.name} ({traj.link_model}, {traj.method})", obstacles)
+    except MadlError as exc:
+        _fail(exc)
+    if as_json:
+        print(json.dumps({**record, "figures": names}, indent=2, default=str))
+        return
+    out.print(_trajectory_table(summary, f"{folder}: saved trajectory"))
+    prov = record.get("provenance") or {}
+    if prov:
+        out.print(f"madl {prov.get('madl_version')}, commit {prov.get('git_commit')}, {prov.get('machine')}, "
+                  f"written {prov.get('written_utc')}", markup=False, highlight=False)
+    if names:
+        out.print("figures regenerated: " + ", ".join(names), markup=False, highlight=False)
+
+
 @app.command()
 def animate(
     folder: Path = typer.Argument(..., help="a trajectory folder (summary.json + trajectory.csv) written with --out"),
-    config: str = typer.Option(..., "--config", help="the config (file or bundled name) the trajectory was solved for"),
+    config: Optional[str] = typer.Option(None, "--config", help="the config (file or bundled name) the trajectory was solved for (default: the one saved in the folder)"),
     modes: Optional[int] = typer.Option(None, "--modes", help="modes per link, if the solve overrode them (--modes)"),
     fmt: str = typer.Option("gif", "--format", help="gif (Pillow) or mp4 (needs ffmpeg)"),
     deflection_scale: float = typer.Option(1.0, "--deflection-scale", help="exaggerate the link deflection by this factor"),
@@ -711,7 +764,7 @@ def animate(
 ) -> None:
     """Animate a saved trajectory: the base moving, the links deflected, obstacles, torque ratios.
 
-    Example: madl animate results/paper-case1/touch-nonlinear --config paper-case1 --modes 1 --deflection-scale 10
+    Example: madl animate results/paper-case1/touch-nonlinear --deflection-scale 10
     """
     from madl.config.schema import LinkModel
     from madl.model.model import build_model
@@ -720,7 +773,7 @@ def animate(
 
     try:
         traj = load_trajectory(folder)
-        cfg = _with_modes(load_config(config), modes)
+        cfg = _folder_config(folder, config, modes)
         model = build_model(cfg, LinkModel(traj.link_model))
         obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
         influence = cfg.task.avoidance.rho0 if cfg.task is not None and cfg.obstacles else None
@@ -854,7 +907,8 @@ def _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir: Path,
     for r in rows:
         for tag, res in (("with", r.with_obstacle), ("without", r.without)):
             if res.trajectory is not None:
-                save_trajectory(res.trajectory, out_dir / f"touch-{tag}-{r.link_model}", extra={"payload_study": res.summary()})
+                save_trajectory(res.trajectory, out_dir / f"touch-{tag}-{r.link_model}", extra={"payload_study": res.summary()},
+                                config=cfg)
     summary["figures"] = figures
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if as_json:
@@ -959,7 +1013,8 @@ def _write_vibration(rows, summary: dict, out_dir: Path, name: str) -> None:
         plt.close(fig)
         figures.append("deflection.png")
     for r in rows:
-        save_trajectory(r.trajectory, out_dir / f"{r.cost}-{r.link_model}", extra={"vibration": r.summary()})
+        save_trajectory(r.trajectory, out_dir / f"{r.cost}-{r.link_model}", extra={"vibration": r.summary()},
+                        config=r.model.config)
     summary["figures"] = figures
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     summary["out_dir"] = str(out_dir)

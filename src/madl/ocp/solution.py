@@ -20,7 +20,8 @@ from madl.io.timeseries import read_table, write_timeseries
 
 REPLAY_RTOL, REPLAY_ATOL = 1e-8, 1e-9  # far below what epsilon = 1e-4 on h resolves
 
-__all__ = ["SolveStatus", "Replay", "Trajectory", "replay", "finish", "save_trajectory", "load_trajectory"]
+__all__ = ["SolveStatus", "Replay", "Trajectory", "replay", "finish", "save_trajectory", "load_trajectory",
+           "saved_config", "provenance"]
 
 
 class SolveStatus(enum.Enum):
@@ -349,12 +350,46 @@ def _columns(traj: Trajectory, x_units: list[str]) -> list[tuple[str, str, np.nd
     return cols
 
 
-def save_trajectory(traj: Trajectory, folder: str | Path, extra: dict | None = None) -> Path:
+def provenance() -> dict:
+    """Where a result comes from: versions, the madl source's git commit (when it is a checkout), machine, time."""
+    import datetime
+    import platform
+    import subprocess
+
+    import casadi
+    import scipy
+
+    import madl
+
+    commit = None
+    try:
+        src = Path(madl.__file__).resolve().parent
+        run = subprocess.run(["git", "-C", str(src), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        if run.returncode == 0:
+            commit = run.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {
+        "madl_version": madl.__version__,
+        "git_commit": commit,
+        "python": platform.python_version(),
+        "casadi": casadi.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "machine": f"{platform.node()} ({platform.machine()}, {platform.system()} {platform.release()})",
+        "written_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def save_trajectory(traj: Trajectory, folder: str | Path, extra: dict | None = None, config=None) -> Path:
     """Write ``summary.json`` and ``trajectory.csv`` into ``folder``.
 
     CSV columns: t [s]; the states by name (SI, rad); ``u_<actuator>`` [N·m];
     ``lam_<state>`` costates; ``lower_/upper_<actuator>`` envelopes [N·m];
-    ``ratio_<actuator>`` torque ratios.
+    ``ratio_<actuator>`` torque ratios. ``summary.json`` also holds the
+    provenance (:func:`provenance`) and, when ``config`` (a RobotConfig) is
+    given, the full config as solved, so that the folder can be shown,
+    animated or re-run on its own.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -378,6 +413,11 @@ def save_trajectory(traj: Trajectory, folder: str | Path, extra: dict | None = N
             "x_final": traj.replay.x_final.tolist(),
         },
     }
+    record["provenance"] = provenance()
+    if config is not None:
+        from madl.config.load import config_to_dict
+
+        record["config_as_solved"] = config_to_dict(config)
     if extra:
         record.update(_jsonable(extra))
     (folder / "summary.json").write_text(json.dumps(record, indent=2, allow_nan=True) + "\n")
@@ -396,6 +436,18 @@ def _jsonable(obj):
     if isinstance(obj, (str, int, float, bool)) or obj is None:
         return obj
     return str(obj)
+
+
+def saved_config(folder: str | Path):
+    """The RobotConfig a trajectory folder was solved with (``config_as_solved``), or None if it has none."""
+    from madl.config.load import parse_config
+
+    path = Path(folder) / "summary.json"
+    if not path.exists():
+        raise InputError(f"{path}: not found (a trajectory folder has summary.json and trajectory.csv)")
+    record = json.loads(path.read_text())
+    data = record.get("config_as_solved")
+    return None if data is None else parse_config(data)
 
 
 def load_trajectory(folder: str | Path) -> Trajectory:
