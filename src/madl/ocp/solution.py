@@ -47,6 +47,8 @@ class Replay:
         max over the grid of |x_sim − x| (mixed units; a shape check).
     time_s
         Wall time of the replay.
+    x_between : (nx, M) or None
+        Replayed states at the extra times asked for (``t_between`` of :func:`replay`; not saved).
     """
 
     h: float
@@ -54,6 +56,7 @@ class Replay:
     max_state_deviation: float
     time_s: float
     x_final: np.ndarray
+    x_between: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -172,25 +175,35 @@ class Trajectory:
 
 def replay(
     spec, t: np.ndarray, u: np.ndarray, x: np.ndarray | None = None, t_eval: np.ndarray | None = None,
-    compile: bool = True,
+    compile: bool = True, t_between: np.ndarray | None = None,
 ) -> Replay:
     """Simulate the torques (linear interpolation of ``u`` on ``t``) from spec.x0 with CVODES.
 
     ``x`` (on ``t_eval``, default ``t``) is the solver's state, for the deviation measure.
+    ``t_between``: further times whose replayed states are returned as ``x_between``
+    (the same integration, e.g. for the clearance between the solver's points).
     """
     from madl.sim.simulate import Integrator, TorqueTable, simulate
 
     start = time.perf_counter()
     t_eval = t if t_eval is None else t_eval
+    extra = np.zeros(0) if t_between is None else np.asarray(t_between, dtype=float)
+    t_all = np.concatenate([t_eval, extra])
+    order = np.argsort(t_all, kind="stable")
     # CVODES runs in C (no Python call per step): 11x faster than LSODA on paper case 1, same tolerances
-    sim = simulate(spec.model, spec.x0, TorqueTable(t, u), float(t[-1]), payload=spec.payload, t_eval=t_eval,
+    sim = simulate(spec.model, spec.x0, TorqueTable(t, u), float(t[-1]), payload=spec.payload, t_eval=t_all[order],
                    method=Integrator.CVODES, rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile)
     if not sim.success:
         err = np.full(spec.terminal.n_conditions, np.inf)
-        return Replay(h=float("inf"), terminal_error=err, max_state_deviation=float("inf"), time_s=time.perf_counter() - start, x_final=sim.x[:, -1])
-    e = spec.terminal_error(sim.x[:, -1])
-    dev = float(np.max(np.abs(sim.x - x))) if x is not None else float("nan")
-    return Replay(h=0.5 * float(e @ e), terminal_error=e, max_state_deviation=dev, time_s=time.perf_counter() - start, x_final=sim.x[:, -1])
+        return Replay(h=float("inf"), terminal_error=err, max_state_deviation=float("inf"),
+                      time_s=time.perf_counter() - start, x_final=np.full(spec.layout.nx, np.nan))
+    xs = np.empty_like(sim.x)
+    xs[:, order] = sim.x  # back to the order asked for: t_eval first, then t_between
+    x_eval, x_between = xs[:, : t_eval.size], xs[:, t_eval.size :]
+    e = spec.terminal_error(x_eval[:, -1])
+    dev = float(np.max(np.abs(x_eval - x))) if x is not None else float("nan")
+    return Replay(h=0.5 * float(e @ e), terminal_error=e, max_state_deviation=dev, time_s=time.perf_counter() - start,
+                  x_final=x_eval[:, -1], x_between=None if t_between is None else x_between)
 
 
 def _binding(spec, t, x, u):
@@ -205,20 +218,16 @@ def _binding(spec, t, x, u):
     return spec.bounds.lower(omega), spec.bounds.upper(omega), ratio, float(ratio[i, k]), L.u_names[i], float(t[k])
 
 
-def _clearance(spec, t, x, torques, compile, between: bool = True) -> dict:
+def _clearance(spec, t, x, rep: "Replay | None") -> dict:
     """Each part's smallest clearance on the solver's grid and, between its points, on the replayed motion."""
     from madl.ocp.avoidance import clearance_report
-    from madl.sim.simulate import Integrator, TorqueTable, simulate
 
     on_grid = clearance_report(spec.model, spec.avoidance, t, x)
-    if not between:
-        return {**on_grid, "between_points": "not checked (no replay)", "min_clearance_on_grid_m": on_grid["min_clearance_m"]}
+    if rep is None or rep.x_between is None or not np.all(np.isfinite(rep.x_between)):
+        why = "not checked (no replay)" if rep is None else "not checked: the replay failed"
+        return {**on_grid, "between_points": why, "min_clearance_on_grid_m": on_grid["min_clearance_m"]}
     t_mid = 0.5 * (t[:-1] + t[1:])
-    sim = simulate(spec.model, spec.x0, TorqueTable(*torques), float(t[-1]), payload=spec.payload, t_eval=t_mid,
-                   method=Integrator.CVODES, rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile)
-    if not sim.success:
-        return {**on_grid, "between_points": "not checked: the replay failed"}
-    between = clearance_report(spec.model, spec.avoidance, t_mid, sim.x)
+    between = clearance_report(spec.model, spec.avoidance, t_mid, rep.x_between)
     worst = between if between["min_clearance_m"] < on_grid["min_clearance_m"] else on_grid
     parts = {name: min(on_grid["parts"][name], between["parts"][name], key=lambda r: r["min_clearance_m"])
              for name in on_grid["parts"]}
@@ -270,11 +279,11 @@ def finish(
     rep = None
     if do_replay and converged:
         tr, ur = replay_torques if replay_torques is not None else (t, u)
-        rep = replay(spec, tr, ur, x, t_eval=t, compile=compile)
+        t_between = 0.5 * (t[:-1] + t[1:]) if spec.avoidance is not None else None  # the clearance between points
+        rep = replay(spec, tr, ur, x, t_eval=t, compile=compile, t_between=t_between)
     clearance = None
     if spec.avoidance is not None and converged:
-        clearance = _clearance(spec, t, x, replay_torques if replay_torques is not None else (t, u), compile,
-                               between=do_replay)
+        clearance = _clearance(spec, t, x, rep)
     status = SolveStatus.SUCCESS
     if not converged:
         status = status_if_failed

@@ -194,31 +194,29 @@ def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress, max_jump: 
     return run
 
 
-def _result(criterion, method, e, attempts, start, note="") -> PayloadResult:
+def _result(criterion, method, e, attempts, start, note="", max_jump: float | None = None) -> PayloadResult:
     allowed = [a for a in attempts if a.allowed]
     wall = time.perf_counter() - start
     if not allowed:
         first = attempts[0]
         why = "did not converge" if not first.converged else f"uses {first.max_torque_ratio:.3f} of an envelope"
         return PayloadResult(None, criterion, method, e, attempts, wall, False,
-                             f"even the smallest payload {first.payload_kg:g} kg {why}", None)
+                             f"even the smallest payload {first.payload_kg:g} kg {why}", None,
+                             notes={"max_jump_kg": max_jump})
     best = max(allowed, key=lambda a: a.payload_kg)
     above = [a for a in attempts if a.payload_kg > best.payload_kg and not a.allowed]
     stop = min(above, key=lambda a: a.payload_kg) if above else None
-    notes = {"limited_by": "bound"}
+    notes = {"limited_by": "bound", "max_jump_kg": max_jump}
     if stop is not None and not stop.converged:
         # the paper counts a lost accuracy as the limit too, but the user must see it was not a bound
-        notes = {"limited_by": "failed_solve", "failed_at_kg": stop.payload_kg, "failed_status": stop.status}
+        notes = {"limited_by": "failed_solve", "failed_at_kg": stop.payload_kg, "failed_status": stop.status,
+                 "max_jump_kg": max_jump}
         note = (f"limited by a failed trajectory solve at {stop.payload_kg:.4g} kg ({stop.status}), not by a bound: "
                 f"the largest torque ratio at the maximum is only {best.max_torque_ratio:.3f}" + (f"; {note}" if note else ""))
     msg = (f"{best.payload_kg:.4g} kg ({criterion.value}, {method.value}, accuracy {e:g} kg): "
            f"{best.binding_actuator} at {best.max_torque_ratio:.3f} of its envelope at t = {best.binding_time_s:.3f} s"
            + (f"; {note}" if note else ""))
     return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, True, msg, best.trajectory, notes=notes)
-
-
-def _with_jump(max_jump: float | None, result: PayloadResult) -> PayloadResult:
-    return dataclasses.replace(result, notes={**result.notes, "max_jump_kg": max_jump})
 
 
 def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
@@ -239,13 +237,13 @@ def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
 
     a = run(m_min)
     if not a.allowed:
-        return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start))
+        return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start, max_jump=max_jump)
     m = m_min
     while True:
         m_next = m + step
         if m_next > m_max:
-            return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start,
-                           f"stopped at m_max = {m_max:g} kg without crossing a bound"))
+            return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start,
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump)
         a = run(m_next)
         if not a.allowed:
             break
@@ -257,7 +255,7 @@ def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
         if run(m).allowed:
             break
         m -= e
-    return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start))
+    return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start, max_jump=max_jump)
 
 
 def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
@@ -278,7 +276,7 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
 
     lo = run(m_min)
     if not lo.allowed:
-        return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start))
+        return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
     width = step
     while True:
         m = min(lo.payload_kg + width, m_max)
@@ -287,8 +285,8 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
             break
         lo = hi
         if m >= m_max:
-            return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
-                           f"stopped at m_max = {m_max:g} kg without crossing a bound"))
+            return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump)
         width *= 2
     # a continuation march may have stopped below m: the bracket is the closest allowed/not-allowed pair
     lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
@@ -306,7 +304,7 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
         else:
             hi = trial
             lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
-    return _with_jump(max_jump, _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start))
+    return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
 
 
 def touch_evaluator(spec, method: str = "indirect", options=None, continuation_steps: int = 4) -> Evaluator:
