@@ -32,6 +32,21 @@ def test_examples_lists_the_paper_cases():
         assert name in res.stdout
 
 
+def test_examples_prints_and_copies_one_to_edit(tmp_path):
+    res = runner.invoke(app, ["examples", "three-link-arm"])
+    assert res.exit_code == 0
+    assert res.stdout == example_path("three-link-arm").read_text(encoding="utf-8")
+    target = tmp_path / "my-arm.toml"
+    res = runner.invoke(app, ["examples", "three-link-arm", "--copy", str(target)])
+    assert res.exit_code == 0, res.output
+    assert tomllib.loads(target.read_text(encoding="utf-8"))["name"] == "three-link-arm"
+    again = runner.invoke(app, ["examples", "three-link-arm", "--copy", str(target)])
+    assert again.exit_code == 1 and "--force" in again.stderr
+    assert runner.invoke(app, ["examples", "three-link-arm", "--copy", str(target), "--force"]).exit_code == 0
+    unknown = runner.invoke(app, ["examples", "four-link-arm"])
+    assert unknown.exit_code == 1 and "three-link-arm" in unknown.stderr
+
+
 def test_info_json_sizes_and_names():
     res = runner.invoke(app, ["info", "paper-case1", "--json"])
     assert res.exit_code == 0, res.output

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 from typer.testing import CliRunner
 
 from madl.cli.app import app
+from madl.io.timeseries import read_timeseries
 from madl.ocp.solution import load_trajectory
 from tests.ocp.problems import link_dict
 
@@ -29,6 +31,34 @@ def test_compare_rigid_and_linear_links(tmp_path):
     assert (out / "torques.png").is_file() and (out / "deflection.png").is_file()
     back = load_trajectory(out / "touch-linear")
     assert abs(back.payload_kg - rows["linear"]["touch_kg"]) < 1e-12
+    # every payload tried, per model: the table agrees with the study's attempts and contains its maximum
+    summary = json.loads((out / "summary.json").read_text())
+    for model in ("rigid", "linear"):
+        table = read_timeseries(out / f"payload_attempts-touch-{model}.csv")
+        study = json.loads((out / f"touch-{model}" / "summary.json").read_text())["payload_study"]
+        assert table["payload"].tolist() == [a["payload_kg"] for a in study["attempts"]]
+        allowed = table["payload"][table["allowed"] == 1.0]
+        assert abs(allowed.max() - rows[model]["touch_kg"]) < 1e-12
+        assert np.all(table["max_torque_ratio"][table["allowed"] == 1.0] <= 1.0 + 1e-6)
+        assert np.any(table["allowed"] == 0.0)  # the search also records the payload it found too heavy
+    assert sorted(summary["payload_tables"]) == ["payload_attempts-touch-linear.csv", "payload_attempts-touch-rigid.csv"]
+
+
+def test_figures_in_svg_and_pdf_on_request(tmp_path):
+    cfg = tmp_path / "link.json"
+    cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0)))
+    out = tmp_path / "fig"
+    res = runner.invoke(app, ["solve", str(cfg), "--no-compile", "--json", "--out", str(out),
+                              "--figure-format", "svg,pdf"])
+    assert res.exit_code == 0, res.output
+    names = json.loads(res.stdout)["figures"]
+    assert names and all(n.endswith((".svg", ".pdf")) for n in names)
+    assert not list(out.glob("*.png"))
+    for name in names:
+        head = (out / name).read_bytes()[:200]
+        assert head.startswith(b"%PDF") if name.endswith(".pdf") else b"<svg" in head or b"<?xml" in head
+    bad = runner.invoke(app, ["solve", str(cfg), "--figure-format", "png,eps"])
+    assert bad.exit_code == 2 and "'png,eps'" in bad.output and "--figure-format" in bad.output
 
 
 def test_run_paper_case1_rigid(tmp_path):

@@ -35,6 +35,8 @@ out = Console()
 err = Console(stderr=True)
 
 LINK_MODEL_HELP = "override the config's link model: rigid, linear or nonlinear"
+FIGURE_FORMATS = ("png", "svg", "pdf")
+FIGURE_FORMAT_HELP = "figure file formats, comma-separated: png, svg, pdf (e.g. png,pdf for a paper)"
 
 
 def _link_model(value: Optional[str]) -> Optional[LinkModel]:
@@ -60,15 +62,41 @@ def _build(config: str, link_model: Optional[str]):
 
 
 @app.command()
-def examples() -> None:
-    """List the bundled example configurations (usable wherever CONFIG is asked).
+def examples(
+    name: Optional[str] = typer.Argument(None, help="a bundled example: print it (or copy it with --copy)"),
+    copy: Optional[Path] = typer.Option(None, "--copy", help="write the example to this file, to edit as your own"),
+    force: bool = typer.Option(False, "--force", help="with --copy: overwrite an existing file"),
+) -> None:
+    """List the bundled example configurations (usable wherever CONFIG is asked), print or copy one.
 
-    Example: madl examples
+    Examples: madl examples; madl examples three-link-arm; madl examples three-link-arm --copy my-arm.toml
     """
-    table = Table("name", "description")
-    for name, text in list_examples().items():
-        table.add_row(name, text)
-    out.print(table)
+    from madl.config.load import example_path
+
+    if name is None:
+        if copy is not None:
+            raise typer.BadParameter("give the example to copy, e.g. madl examples three-link-arm --copy my-arm.toml",
+                                     param_hint="--copy")
+        table = Table("name", "description")
+        for key, text in list_examples().items():
+            table.add_row(key, text)
+        out.print(table)
+        return
+    try:
+        text = example_path(name).read_text(encoding="utf-8")
+    except MadlError as exc:
+        _fail(exc)
+    if copy is None:
+        print(text, end="")
+        return
+    if copy.exists() and not force:
+        err.print(f"[bold red]error:[/] {copy}: already exists (use --force to overwrite)", highlight=False)
+        raise typer.Exit(code=1)
+    if copy.parent != Path("") and not copy.parent.is_dir():
+        err.print(f"[bold red]error:[/] {copy.parent}: no such folder", highlight=False)
+        raise typer.Exit(code=1)
+    copy.write_text(text, encoding="utf-8")
+    out.print(f"written {copy} (the bundled {name}; edit it, then e.g. madl info {copy})", markup=False, highlight=False)
 
 
 def _info(model) -> dict:
@@ -180,6 +208,7 @@ def simulate(
     link_model: Optional[str] = typer.Option(None, "--link-model", help=LINK_MODEL_HELP),
     payload: Optional[float] = typer.Option(None, "--payload", help="payload mass [kg] (default: the config's)"),
     t_final: Optional[float] = typer.Option(None, "--t-final", help="end time [s] for --torques (default: the table's last time)"),
+    figure_format: str = typer.Option("png", "--figure-format", help=FIGURE_FORMAT_HELP),
     as_json: bool = typer.Option(False, "--json", help="print the summary as JSON on stdout"),
 ) -> None:
     """Simulate the robot under given torques, or under a prescribed rigid motion.
@@ -197,6 +226,7 @@ def simulate(
     from madl.sim.simulate import TorqueTable
     from madl.sim.simulate import simulate as run_sim
 
+    formats = _figure_formats(figure_format)
     if (torques is None) == (prescribed is None):
         err.print("[bold red]error:[/] give exactly one of --torques CSV and --prescribed CSV|task")
         raise typer.Exit(code=2)
@@ -225,7 +255,7 @@ def simulate(
                 kind, defl = "torques", None
     except MadlError as exc:
         _fail(exc)
-    summary = _write_simulation(model, res, kind, out_dir, defl)
+    summary = _write_simulation(model, res, kind, out_dir, defl, formats)
     if as_json:
         print(json.dumps(summary, indent=2))
     else:
@@ -235,7 +265,7 @@ def simulate(
         raise typer.Exit(code=1)
 
 
-def _write_simulation(model, res, kind: str, out_dir: Path, defl) -> dict:
+def _write_simulation(model, res, kind: str, out_dir: Path, defl, formats=("png",)) -> dict:
     from madl import __version__
     from madl.io.timeseries import write_timeseries
     from madl.plots.robot import simulation_figure
@@ -255,10 +285,7 @@ def _write_simulation(model, res, kind: str, out_dir: Path, defl) -> dict:
                  ("constraint_residual", "m/s", res.constraint_residual)]
     write_timeseries(out_dir / "simulation.csv", cols)
     fig = simulation_figure(model, res.t, res.x, res.u, defl, title=f"{model.config.name if model.config else ''} ({model.link_model.value}, {kind})")
-    fig.savefig(out_dir / "simulation.png", dpi=120)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
+    figure_names = _write_figure(fig, out_dir, "simulation", formats)
     summary = {
         "madl_version": __version__,
         "config": model.config.name if model.config else "",
@@ -273,7 +300,7 @@ def _write_simulation(model, res, kind: str, out_dir: Path, defl) -> dict:
         "end_effector_final_m": [float(tip[0, -1]), float(tip[1, -1])] if res.t.size else [],
         "max_abs_torque_Nm": dict(zip(L.u_names, [float(v) for v in np.max(np.abs(res.u), axis=1)])) if res.t.size else {},
         "wall_time_s": res.wall_time_s,
-        "files": ["simulation.csv", "simulation.png", "summary.json"],
+        "files": ["simulation.csv", *figure_names, "summary.json"],
     }
     if kind == "prescribed":
         summary["max_abs_tip_deflection_m"] = [float(v) for v in np.max(np.abs(defl), axis=1)] if res.t.size else []
@@ -378,16 +405,56 @@ def _obstacles(spec) -> list:
     return [] if spec.avoidance is None else [(o.centre, o.radius) for o in spec.avoidance.obstacles]
 
 
-def _save_figures(model, traj, out_dir: Path, title: str, obstacles=()) -> list[str]:
+def _figure_formats(text: str) -> tuple[str, ...]:
+    """'png,pdf' -> ('png', 'pdf'); a clear usage error otherwise."""
+    formats = tuple(dict.fromkeys(part.strip().lower() for part in text.split(",") if part.strip()))
+    bad = [f for f in formats if f not in FIGURE_FORMATS]
+    if bad or not formats:
+        raise typer.BadParameter(f"{text!r}: must be one or more of {', '.join(FIGURE_FORMATS)}, comma-separated",
+                                 param_hint="--figure-format")
+    return formats
+
+
+def _write_figure(fig, out_dir: Path, stem: str, formats=("png",)) -> list[str]:
+    """Save ``fig`` as ``out_dir/stem.<format>`` for each format, close it; the file names."""
     import matplotlib.pyplot as plt
 
+    names = []
+    for fmt in formats:
+        fig.savefig(out_dir / f"{stem}.{fmt}", dpi=120 if fmt == "png" else None)
+        names.append(f"{stem}.{fmt}")
+    plt.close(fig)
+    return names
+
+
+def _write_attempts(path: Path, attempts) -> str:
+    """Every payload a search tried, one row each, as ``path`` (CSV, SI units in the header)."""
+    from madl.io.timeseries import write_timeseries
+
+    rows = list(attempts)
+
+    def opt(values):
+        return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+    write_timeseries(path, [
+        ("payload", "kg", np.array([a.payload_kg for a in rows])),
+        ("max_torque_ratio", "", np.array([min(a.max_torque_ratio, 1e300) for a in rows])),
+        ("converged", "", np.array([float(a.converged) for a in rows])),
+        ("allowed", "", np.array([float(a.allowed) for a in rows])),
+        ("cost", "", np.array([a.cost for a in rows])),
+        ("binding_time", "s", opt(a.binding_time_s for a in rows)),
+        ("solves", "", np.array([float(a.n_solves) for a in rows])),
+        ("solve_time", "s", np.array([a.solve_time_s for a in rows])),
+    ])
+    return path.name
+
+
+def _save_figures(model, traj, out_dir: Path, title: str, obstacles=(), formats=("png",)) -> list[str]:
     from madl.plots.trajectory import trajectory_figures
 
     names = []
     for stem, fig in trajectory_figures(model, traj, title=title, obstacles=obstacles).items():
-        fig.savefig(out_dir / f"{stem}.png", dpi=120)
-        plt.close(fig)
-        names.append(f"{stem}.png")
+        names += _write_figure(fig, out_dir, stem, formats)
     return names
 
 
@@ -402,6 +469,7 @@ def solve(
     avoid: Optional[str] = typer.Option(None, "--avoid", help=AVOID_HELP),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, trajectory.csv and figures"),
+    figure_format: str = typer.Option("png", "--figure-format", help=FIGURE_FORMAT_HELP),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
 ) -> None:
     """Optimal point-to-point motion of the config's task (eq. 3.1 cost, eq. 3.6 bounds).
@@ -414,6 +482,7 @@ def solve(
     """
     from madl.ocp.problem import build_spec
 
+    formats = _figure_formats(figure_format)
     if method not in ("indirect", "direct"):
         err.print(f"[bold red]error:[/] --method {method!r}: must be indirect or direct")
         raise typer.Exit(code=2)
@@ -432,7 +501,7 @@ def solve(
 
         save_trajectory(traj, out_dir, extra={"config": model.config.name if model.config else config}, config=model.config)
         summary["figures"] = _save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})",
-                                           _obstacles(spec))
+                                           _obstacles(spec), formats)
         summary["out_dir"] = str(out_dir)
     if as_json:
         print(json.dumps(summary, indent=2))
@@ -443,7 +512,7 @@ def solve(
         raise typer.Exit(code=1)
 
 
-def _scan_figure(attempts, out_dir: Path) -> str:
+def _scan_figure(attempts, out_dir: Path, formats=("png",)) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -458,9 +527,7 @@ def _scan_figure(attempts, out_dir: Path) -> str:
     ax.set_ylabel("max |u + K2·ω| / K1")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.savefig(out_dir / "payload_scan.png", dpi=120)
-    plt.close(fig)
-    return "payload_scan.png"
+    return _write_figure(fig, out_dir, "payload_scan", formats)
 
 
 @app.command()
@@ -482,6 +549,7 @@ def payload(
     scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
+    figure_format: str = typer.Option("png", "--figure-format", help=FIGURE_FORMAT_HELP),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
 ) -> None:
     """Maximum allowable dynamic load of the config's task.
@@ -496,6 +564,8 @@ def payload(
     from madl.ocp.problem import build_spec
     from madl.payload import (Criterion, SearchMethod, default_max_jump, max_feasible_payload, search_bisection,
                               search_two_stage, touch_evaluator)
+
+    formats = _figure_formats(figure_format)
 
     try:
         crit = Criterion(criterion)
@@ -568,26 +638,18 @@ def payload(
         summary["scan"] = [{"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged}
                            for a in scan_attempts]
     if out_dir is not None:
-        from madl.io.timeseries import write_timeseries
         from madl.ocp.solution import save_trajectory
 
         out_dir.mkdir(parents=True, exist_ok=True)
         rows = result.attempts
-        write_timeseries(out_dir / "payload_attempts.csv", [
-            ("payload", "kg", np.array([a.payload_kg for a in rows])),
-            ("max_torque_ratio", "", np.array([min(a.max_torque_ratio, 1e300) for a in rows])),
-            ("converged", "", np.array([float(a.converged) for a in rows])),
-            ("allowed", "", np.array([float(a.allowed) for a in rows])),
-            ("cost", "", np.array([a.cost for a in rows])),
-        ])
-        files = ["summary.json", "payload_attempts.csv"]
+        files = ["summary.json", _write_attempts(out_dir / "payload_attempts.csv", rows)]
         if scan_attempts:
-            files.append(_scan_figure(scan_attempts + list(rows), out_dir))
+            files += _scan_figure(scan_attempts + list(rows), out_dir, formats)
         if result.trajectory is not None:
             save_trajectory(result.trajectory, out_dir, extra={"payload_study": summary}, config=model.config)
             files += ["trajectory.csv"] + _save_figures(model, result.trajectory, out_dir,
                                                         f"{summary['config']} at {summary['payload_max_kg']:.4g} kg ({crit.value})",
-                                                        _obstacles(spec))
+                                                        _obstacles(spec), formats)
         else:
             (out_dir / "summary.json").write_text(json.dumps({"payload_study": summary}, indent=2, default=str) + "\n")
         summary["files"] = files
@@ -618,13 +680,11 @@ def _parse_link_models(text: str) -> list[LinkModel]:
     return models
 
 
-def _compare_output(cfg, rows, out_dir: Optional[Path], title: str) -> dict:
+def _compare_output(cfg, rows, out_dir: Optional[Path], title: str, formats=("png",)) -> dict:
     from madl.plots.trajectory import trajectory_figures
 
     summary = {"config": cfg.name, "rows": [r.summary() for r in rows]}
     if out_dir is not None:
-        import matplotlib.pyplot as plt
-
         from madl.ocp.solution import save_trajectory
 
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -632,10 +692,13 @@ def _compare_output(cfg, rows, out_dir: Optional[Path], title: str) -> dict:
         if done:
             figs = trajectory_figures([r.model for r in done], [r.touch.trajectory for r in done],
                                       [r.link_model for r in done], title=title)
-            for stem, fig in figs.items():
-                fig.savefig(out_dir / f"{stem}.png", dpi=120)
-                plt.close(fig)
-            summary["figures"] = [f"{stem}.png" for stem in figs]
+            summary["figures"] = [name for stem, fig in figs.items() for name in _write_figure(fig, out_dir, stem, formats)]
+        tables = []
+        for r in rows:
+            tables.append(_write_attempts(out_dir / f"payload_attempts-touch-{r.link_model}.csv", r.touch.attempts))
+            if r.feasible is not None:
+                tables.append(_write_attempts(out_dir / f"payload_attempts-feasible-{r.link_model}.csv", r.feasible.attempts))
+        summary["payload_tables"] = tables
         for r in done:
             save_trajectory(r.touch.trajectory, out_dir / f"touch-{r.link_model}", extra={"payload_study": r.touch.summary()},
                             config=cfg)
@@ -672,7 +735,8 @@ def compare(
     accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the touch MADL [kg]"),
     modes: Optional[int] = typer.Option(None, "--modes", help="override the assumed modes per link (e.g. 1 for a quick study)"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, overlaid figures and each model's trajectory"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, overlaid figures, the payload tables and each model's trajectory"),
+    figure_format: str = typer.Option("png", "--figure-format", help=FIGURE_FORMAT_HELP),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
 ) -> None:
     """The MADL of one task for several link models, in one table with overlaid figures.
@@ -681,6 +745,7 @@ def compare(
     """
     from madl.studies import compare_link_models
 
+    formats = _figure_formats(figure_format)
     models = _parse_link_models(link_models)
     try:
         cfg = _with_modes(load_config(config), modes)
@@ -689,7 +754,7 @@ def compare(
                                        progress=lambda text: status.update(text + " …"))
     except MadlError as exc:
         _fail(exc)
-    summary = _compare_output(cfg, rows, out_dir, f"{cfg.name}: touch MADL per link model")
+    summary = _compare_output(cfg, rows, out_dir, f"{cfg.name}: touch MADL per link model", formats)
     if as_json:
         print(json.dumps(summary, indent=2, default=str))
     else:
@@ -717,6 +782,7 @@ def show(
     folder: Path = typer.Argument(..., help="a trajectory folder (summary.json + trajectory.csv) written with --out"),
     config: Optional[str] = typer.Option(None, "--config", help="the config, if the folder holds none"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="regenerate the figures into the folder"),
+    figure_format: str = typer.Option("png", "--figure-format", help=FIGURE_FORMAT_HELP),
     as_json: bool = typer.Option(False, "--json", help="print the saved summary as one JSON object"),
 ) -> None:
     """Re-print a saved trajectory's summary and regenerate its figures, without solving anything.
@@ -727,6 +793,7 @@ def show(
     from madl.model.model import build_model
     from madl.ocp.solution import load_trajectory
 
+    formats = _figure_formats(figure_format)
     try:
         traj = load_trajectory(folder)
         record = json.loads((folder / "summary.json").read_text())
@@ -736,7 +803,7 @@ def show(
             cfg = _folder_config(folder, config, None)
             model = build_model(cfg, LinkModel(traj.link_model))
             obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
-            names = _save_figures(model, traj, folder, f"{cfg.name} ({traj.link_model}, {traj.method})", obstacles)
+            names = _save_figures(model, traj, folder, f"{cfg.name} ({traj.link_model}, {traj.method})", obstacles, formats)
     except MadlError as exc:
         _fail(exc)
     if as_json:
@@ -807,6 +874,7 @@ def run(
     sweep: bool = typer.Option(True, "--sweep/--no-sweep", help="case 3: also the rigid MADL over eta, rho0 and both base readings"),
     compile_: bool = typer.Option(True, "--compile/--no-compile", help="compile the CasADi functions with gcc -O1 (cached)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="result folder (default results/NAME)"),
+    figure_format: str = typer.Option("png", "--figure-format", help=FIGURE_FORMAT_HELP),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object on stdout"),
 ) -> None:
     """Run one of the paper's case studies and write its table and figures.
@@ -831,13 +899,14 @@ def run(
     if name not in STUDIES:
         err.print(f"[bold red]error:[/] {name!r}: no bundled study; available: " + ", ".join(STUDIES))
         raise typer.Exit(code=1)
+    formats = _figure_formats(figure_format)
     models = _parse_link_models(link_models or DEFAULT_LINK_MODELS[name])
     out_dir = out_dir or Path("results") / name
     if name == "paper-case2":
-        _run_vibration(name, models, modes, after, compile_, out_dir, as_json)
+        _run_vibration(name, models, modes, after, compile_, out_dir, as_json, formats)
         return
     if name == "paper-case3":
-        _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir, as_json)
+        _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir, as_json, formats)
         return
     if feasible == "all":
         feas = list(models)
@@ -854,7 +923,7 @@ def run(
                                        progress=lambda text: status.update(text + " …"))
     except MadlError as exc:
         _fail(exc)
-    summary = _compare_output(cfg, rows, out_dir, f"{name}: trajectories at the touch MADL")
+    summary = _compare_output(cfg, rows, out_dir, f"{name}: trajectories at the touch MADL", formats)
     summary["study"] = STUDIES[name]
     summary["modes_per_link"] = [link.modes for link in cfg.arm.links]
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
@@ -868,10 +937,8 @@ def run(
         raise typer.Exit(code=1)
 
 
-def _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir: Path, as_json: bool) -> None:
+def _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir: Path, as_json: bool, formats=("png",)) -> None:
     import dataclasses
-
-    import matplotlib.pyplot as plt
 
     from madl.ocp.solution import save_trajectory
     from madl.plots.trajectory import path_figure, torques_figure
@@ -901,15 +968,16 @@ def _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir: Path,
                 "torques": torques_figure([i[0] for i in items], [i[1] for i in items], [i[2] for i in items],
                                           f"{name}: torques at the touch MADL (Fig. 10b)")}
         for stem, fig in figs.items():
-            fig.savefig(out_dir / f"{stem}.png", dpi=120)
-            plt.close(fig)
-            figures.append(f"{stem}.png")
+            figures += _write_figure(fig, out_dir, stem, formats)
+    tables = []
     for r in rows:
         for tag, res in (("with", r.with_obstacle), ("without", r.without)):
+            tables.append(_write_attempts(out_dir / f"payload_attempts-{tag}-{r.link_model}.csv", res.attempts))
             if res.trajectory is not None:
                 save_trajectory(res.trajectory, out_dir / f"touch-{tag}-{r.link_model}", extra={"payload_study": res.summary()},
                                 config=cfg)
     summary["figures"] = figures
+    summary["payload_tables"] = tables
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if as_json:
         print(json.dumps(summary, indent=2, default=str))
@@ -957,7 +1025,7 @@ def _vibration_table(summary: dict, title: str) -> Table:
     return table
 
 
-def _run_vibration(name, models, modes, after, compile_, out_dir: Path, as_json: bool) -> None:
+def _run_vibration(name, models, modes, after, compile_, out_dir: Path, as_json: bool, formats=("png",)) -> None:
     from madl.studies.vibration import vibration_study
 
     if not np.isfinite(after) or after <= 0:
@@ -971,7 +1039,7 @@ def _run_vibration(name, models, modes, after, compile_, out_dir: Path, as_json:
         _fail(exc)
     summary = {"config": cfg.name, "study": STUDIES[name], "modes_per_link": [link.modes for link in cfg.arm.links],
                "payload_kg": cfg.payload.mass, "rows": [r.summary() for r in rows]}
-    _write_vibration(rows, summary, out_dir, name)
+    _write_vibration(rows, summary, out_dir, name, formats)
     if as_json:
         print(json.dumps(summary, indent=2, default=str))
     else:
@@ -985,9 +1053,7 @@ def _run_vibration(name, models, modes, after, compile_, out_dir: Path, as_json:
         raise typer.Exit(code=1)
 
 
-def _write_vibration(rows, summary: dict, out_dir: Path, name: str) -> None:
-    import matplotlib.pyplot as plt
-
+def _write_vibration(rows, summary: dict, out_dir: Path, name: str, formats=("png",)) -> None:
     from madl.ocp.solution import save_trajectory
     from madl.plots.trajectory import deflection_figure, path_figure, torques_figure
 
@@ -1003,15 +1069,11 @@ def _write_vibration(rows, summary: dict, out_dir: Path, name: str) -> None:
                                               [r.link_model for r in sel], f"{name}: {cost} torques"),
         }
         for stem, fig in figs.items():
-            fig.savefig(out_dir / f"{stem}.png", dpi=120)
-            plt.close(fig)
-            figures.append(f"{stem}.png")
+            figures += _write_figure(fig, out_dir, stem, formats)
     if done:
         fig = deflection_figure([r.model for r in done], [r.trajectory for r in done],
                                 [f"{r.link_model}, {r.cost}" for r in done], f"{name}: flexural deflections (Fig. 9)")
-        fig.savefig(out_dir / "deflection.png", dpi=120)
-        plt.close(fig)
-        figures.append("deflection.png")
+        figures += _write_figure(fig, out_dir, "deflection", formats)
     for r in rows:
         save_trajectory(r.trajectory, out_dir / f"{r.cost}-{r.link_model}", extra={"vibration": r.summary()},
                         config=r.model.config)

@@ -67,6 +67,9 @@ class Seed(enum.Enum):
     STRAIGHT_LINE = "straight-line"  # a smooth start-to-goal blend with λ = 0
 
 
+NODE_GROWTH = 8  # default cap on solve_bvp's mesh, relative to the mesh it starts from
+
+
 @dataclass(frozen=True)
 class IndirectOptions:
     """Options of :func:`solve_indirect`.
@@ -81,7 +84,13 @@ class IndirectOptions:
         Initial uniform mesh; None sizes it from the highest rest frequency.
     max_nodes
         solve_bvp's limit on mesh nodes; None: 600,000 unknowns (2·nx per node), beyond
-        which its sparse LU of the full robot runs out of memory.
+        which its sparse LU of the full robot runs out of memory, and for a solve started
+        from a ``guess`` also at most ``NODE_GROWTH`` times the mesh it starts from (at
+        least 1000). Warm starts at the default tol end on 1–3× their initial mesh; one
+        whose Newton iteration has left its basin keeps adding nodes instead, so the cap
+        makes a failed warm start cost a fraction of a second instead of 15 s (measured:
+        rigid three-link arm, 1.5 -> 3.5 kg), and the payload searches' fallbacks
+        (continuation, default seed) take over sooner. Pass ``max_nodes`` for tight tols.
     seed, seed_intervals
         Default seeding (coarse direct solve on ``seed_intervals`` trapezoidal intervals).
     saturation_widths
@@ -275,7 +284,7 @@ def _nu_guess(spec: OcpSpec, fns: HamiltonianFunctions, y_end: np.ndarray) -> np
     return np.linalg.lstsq(J[:, free].T, y_end[L.nx :][free], rcond=None)[0]
 
 
-def _run_bvp(spec, fns, t, y, nu, s, options, engine):
+def _run_bvp(spec, fns, t, y, nu, s, options, engine, warm=False):
     p = spec.payload
     n = y.shape[0]
     k = fns.n_params
@@ -318,6 +327,8 @@ def _run_bvp(spec, fns, t, y, nu, s, options, engine):
             bc_a, bc_b, t, y, nu if k else None, tol=options.tol,
         )
     max_nodes = options.max_nodes or max(1000, 600_000 // n)
+    if warm and options.max_nodes is None:
+        max_nodes = min(max_nodes, max(1000, NODE_GROWTH * t.size))
     kwargs = dict(fun_jac=fun_jac, bc_jac=bc_jac, tol=options.tol, max_nodes=max_nodes, verbose=options.verbose)
     try:
         if k:
@@ -424,7 +435,7 @@ def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Tr
     fns = hamiltonian_functions(spec, bounded=False, compile=options.compile)
     nu = _nu_guess(spec, fns, y[:, -1])
     say(f"{engine.value} on {t.size} nodes (unbounded)")
-    sol = _run_bvp(spec, fns, t, y, nu, 1.0, options, engine)
+    sol = _run_bvp(spec, fns, t, y, nu, 1.0, options, engine, warm=guess is not None)
     stages.append(("unbounded", sol.status, sol.niter, sol.x.size))
     s_final, bounded_used = 1.0, False
     if sol.success and spec.impose_bounds and spec.bounds is not None:
@@ -437,7 +448,8 @@ def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Tr
             fns = hamiltonian_functions(spec, bounded=True, compile=options.compile)
             for s in options.saturation_widths:
                 say(f"solve_bvp with smooth saturation width {s:g}·K1")
-                sol = _run_bvp(spec, fns, sol.x, sol.y, sol.p if fns.n_params else None, s, options, engine)
+                sol = _run_bvp(spec, fns, sol.x, sol.y, sol.p if fns.n_params else None, s, options, engine,
+                               warm=guess is not None)
                 stages.append((f"saturation width {s:g}", sol.status, sol.niter, sol.x.size))
                 s_final = s
                 if not sol.success:
