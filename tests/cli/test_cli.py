@@ -47,6 +47,17 @@ def test_examples_prints_and_copies_one_to_edit(tmp_path):
     assert unknown.exit_code == 1 and "three-link-arm" in unknown.stderr
 
 
+def test_every_command_says_what_it_does_with_an_example():
+    top = runner.invoke(app, ["--help"])
+    assert top.exit_code == 0 and "Example:" in top.stdout
+    names = [c.name or c.callback.__name__ for c in app.registered_commands]
+    assert {"solve", "payload", "compare", "run", "show", "animate", "examples"} <= set(names)
+    for name in names:
+        res = runner.invoke(app, [name, "--help"])
+        assert res.exit_code == 0, name
+        assert "Example" in res.stdout, f"madl {name} --help has no example"
+
+
 def test_info_json_sizes_and_names():
     res = runner.invoke(app, ["info", "paper-case1", "--json"])
     assert res.exit_code == 0, res.output

@@ -28,7 +28,8 @@ app = typer.Typer(
     help=(
         "madl: optimal motions and the maximum allowable dynamic load of mobile manipulators "
         "with flexible links.\n\nCONFIG is a TOML/YAML file or a bundled example name "
-        "(see `madl examples`). Example: madl info paper-case1"
+        "(see `madl examples`). Example: madl info paper-case1\n\nNew users: docs/getting-started.md "
+        "(install, the paper's case, your own robot: madl examples three-link-arm --copy my-arm.toml)"
     ),
 )
 out = Console()

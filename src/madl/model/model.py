@@ -3,7 +3,7 @@
 >>> from madl import load_config, build_model
 >>> model = build_model(load_config("paper-case1"))   # doctest: +SKIP
 >>> model.layout.nx, model.layout.nu                  # doctest: +SKIP
-(22, 4)
+(19, 4)
 
 Every NumPy callable takes a single point (1-D arrays) or many points as
 columns (2-D arrays, points on the last axis) and evaluates them in one call.

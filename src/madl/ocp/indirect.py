@@ -67,7 +67,7 @@ class Seed(enum.Enum):
     STRAIGHT_LINE = "straight-line"  # a smooth start-to-goal blend with λ = 0
 
 
-NODE_GROWTH = 8  # default cap on solve_bvp's mesh, relative to the mesh it starts from
+NODE_GROWTH = 25  # default cap on solve_bvp's mesh, relative to the mesh it starts from
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,9 @@ class IndirectOptions:
         solve_bvp's limit on mesh nodes; None: 600,000 unknowns (2·nx per node), beyond
         which its sparse LU of the full robot runs out of memory, and for a solve started
         from a ``guess`` also at most ``NODE_GROWTH`` times the mesh it starts from (at
-        least 1000). Warm starts at the default tol end on 1–3× their initial mesh; one
+        least 1000). Warm starts at the default tol end on 1–3× their initial mesh, but
+        may pass through 8× or more on the way (measured: the potential's continuation
+        from 0.01·eta to 0.1·eta on the three-link example fails when capped at 8×); one
         whose Newton iteration has left its basin keeps adding nodes instead, so the cap
         makes a failed warm start cost a fraction of a second instead of 15 s (measured:
         rigid three-link arm, 1.5 -> 3.5 kg), and the payload searches' fallbacks
@@ -118,7 +120,7 @@ class IndirectOptions:
     engine: Engine = Engine.AUTO
     banded_above: int = 60_000
     banded_phase_per_interval: float = 0.25
-    eta_continuation: tuple[float, ...] = (0.01, 0.1)
+    eta_continuation: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3)
 
     def __post_init__(self):
         _check_options(
