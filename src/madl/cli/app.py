@@ -1,5 +1,9 @@
 """The ``madl`` command line: parse -> config -> API -> Rich output -> exit code.
 
+The commands are here; their shared pieces (option help, parsing, figure and
+table writers) are in :mod:`madl.cli.common`, the case studies' bodies in
+:mod:`madl.cli.studies`.
+
 Exit codes: 0 success, 1 a madl error (bad config or input, failed
 simulation), 2 a usage error (Typer).
 """
@@ -13,11 +17,15 @@ from typing import Optional
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
+from madl.cli.common import (AVOID_HELP, FIGURE_FORMAT_HELP, LINK_MODEL_HELP, METHOD_HELP, apply_avoid, build_from_config,
+                             drawn_obstacles, err, fail, figure_formats, folder_config, out, parse_link_models, save_figures,
+                             scan_figure, solve_spec, solver_options, trajectory_table, with_modes, write_attempts,
+                             write_figure)
+from madl.cli.studies import (DEFAULT_LINK_MODELS, STUDIES, compare_output, compare_table, run_obstacle_study,
+                              run_vibration_study)
 from madl.config.load import list_examples, load_config
-from madl.config.schema import LinkModel
 from madl.errors import MadlError
 
 __all__ = ["app", "main"]
@@ -32,34 +40,6 @@ app = typer.Typer(
         "(install, the paper's case, your own robot: madl examples three-link-arm --copy my-arm.toml)"
     ),
 )
-out = Console()
-err = Console(stderr=True)
-
-LINK_MODEL_HELP = "override the config's link model: rigid, linear or nonlinear"
-FIGURE_FORMATS = ("png", "svg", "pdf")
-FIGURE_FORMAT_HELP = "figure file formats, comma-separated: png, svg, pdf (e.g. png,pdf for a paper)"
-
-
-def _link_model(value: Optional[str]) -> Optional[LinkModel]:
-    if value is None:
-        return None
-    try:
-        return LinkModel(value)
-    except ValueError:
-        raise typer.BadParameter(f"{value!r}: must be rigid, linear or nonlinear", param_hint="--link-model")
-
-
-def _fail(exc: MadlError) -> None:
-    for line in str(exc).splitlines():
-        err.print(f"[bold red]error:[/] {line}", highlight=False, markup=True)
-    raise typer.Exit(code=1)
-
-
-def _build(config: str, link_model: Optional[str]):
-    from madl.model.model import build_model
-
-    cfg = load_config(config)
-    return build_model(cfg, _link_model(link_model))
 
 
 @app.command()
@@ -86,7 +66,7 @@ def examples(
     try:
         text = example_path(name).read_text(encoding="utf-8")
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     if copy is None:
         print(text, end="")
         return
@@ -148,9 +128,9 @@ def info(
     Example: madl info paper-case1 --link-model linear
     """
     try:
-        model = _build(config, link_model)
+        model = build_from_config(config, link_model)
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     data = _info(model)
     if as_json:
         print(json.dumps(data, indent=2))
@@ -181,9 +161,9 @@ def modes(
     Example: madl modes paper-case1 --json
     """
     try:
-        model = _build(config, link_model)
+        model = build_from_config(config, link_model)
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     links = _info(model)["links"]
     if as_json:
         keep = ("index", "modes", "mode_basis", "eigenvalues_betaL", "frequencies_rad_s", "frequencies_hz")
@@ -227,12 +207,12 @@ def simulate(
     from madl.sim.simulate import TorqueTable
     from madl.sim.simulate import simulate as run_sim
 
-    formats = _figure_formats(figure_format)
+    formats = figure_formats(figure_format)
     if (torques is None) == (prescribed is None):
         err.print("[bold red]error:[/] give exactly one of --torques CSV and --prescribed CSV|task")
         raise typer.Exit(code=2)
     try:
-        model = _build(config, link_model)
+        model = build_from_config(config, link_model)
         p = model.payload_vector(payload)
         out_dir.mkdir(parents=True, exist_ok=True)
         L = model.layout
@@ -255,7 +235,7 @@ def simulate(
                 res = run_sim(model, x0, table, tf, payload=p)
                 kind, defl = "torques", None
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     summary = _write_simulation(model, res, kind, out_dir, defl, formats)
     if as_json:
         print(json.dumps(summary, indent=2))
@@ -286,7 +266,7 @@ def _write_simulation(model, res, kind: str, out_dir: Path, defl, formats=("png"
                  ("constraint_residual", "m/s", res.constraint_residual)]
     write_timeseries(out_dir / "simulation.csv", cols)
     fig = simulation_figure(model, res.t, res.x, res.u, defl, title=f"{model.config.name if model.config else ''} ({model.link_model.value}, {kind})")
-    figure_names = _write_figure(fig, out_dir, "simulation", formats)
+    figure_names = write_figure(fig, out_dir, "simulation", formats)
     summary = {
         "madl_version": __version__,
         "config": model.config.name if model.config else "",
@@ -331,134 +311,6 @@ def _print_summary(summary: dict) -> None:
     out.print(table)
 
 
-METHOD_HELP = "indirect (Pontryagin + solve_bvp, the paper's method) or direct (Hermite–Simpson + IPOPT)"
-
-
-def _solver_options(method: str, intervals: Optional[int], compile_: bool):
-    from madl.ocp.direct import DirectOptions
-    from madl.ocp.indirect import IndirectOptions
-
-    if method == "indirect":
-        return IndirectOptions(intervals=intervals, compile=compile_)
-    if method == "direct":
-        return DirectOptions(intervals=intervals, compile=compile_)
-    raise typer.BadParameter(f"{method!r}: must be indirect or direct", param_hint="--method")
-
-
-def _solve(spec, method: str, options, guess=None, status=None):
-    from madl.ocp.direct import solve_direct
-    from madl.ocp.indirect import solve_indirect
-
-    def progress(text: str) -> None:
-        if status is not None:
-            status.update(f"{method}: {text} …")
-
-    return (solve_indirect if method == "indirect" else solve_direct)(spec, options, guess=guess, progress=progress)
-
-
-def _trajectory_table(summary: dict, title: str) -> Table:
-    table = Table("quantity", "value", title=title)
-    rows = [
-        ("status", summary["status"]),
-        ("method", f"{summary['method']} ({summary['scheme']})"),
-        ("link model", summary["link_model"]),
-        ("payload", f"{summary['payload_kg']:g} kg"),
-        ("cost J", f"{summary['cost']:.6g}"),
-        ("terminal residual", f"{summary['terminal_residual']:.3g}"),
-        ("replay h (≤ ε)", "—" if summary["replay_h"] is None else f"{summary['replay_h']:.3g} (ε = {summary['epsilon']:g})"),
-        ("max torque ratio", "—" if summary["max_torque_ratio"] is None else
-         f"{summary['max_torque_ratio']:.4f} ({summary['binding_actuator']} at {summary['binding_time_s']:.3f} s)"),
-        ("bounds imposed", str(summary["bounds_imposed"])),
-        ("mesh", f"{summary['mesh_intervals']} intervals (ω_max = {summary['omega_max_rad_s']:.4g} rad/s)"),
-        ("solve time", f"{summary['solve_time_s']:.3g} s"),
-    ]
-    for key, value in rows:
-        table.add_row(key, value)
-    return table
-
-
-AVOID_HELP = ("obstacles: potential (cost term, eq. 3.11), constraint (hard clearance, direct solver) or none "
-              "(ignore them); default: the config's task.avoidance")
-
-
-def _apply_avoid(spec, avoid: Optional[str]):
-    """The spec with the --avoid choice applied."""
-    import dataclasses
-
-    from madl.ocp.avoidance import AvoidMethod
-
-    if avoid is None:
-        return spec
-    if avoid not in ("potential", "constraint", "none"):
-        raise typer.BadParameter(f"{avoid!r}: must be potential, constraint or none", param_hint="--avoid")
-    if avoid == "none":
-        return spec.with_avoidance(None)
-    if spec.avoidance is None:
-        raise typer.BadParameter(f"{avoid!r}: the config has no [[obstacles]]", param_hint="--avoid")
-    return spec.with_avoidance(dataclasses.replace(spec.avoidance, method=AvoidMethod(avoid)))
-
-
-def _obstacles(spec) -> list:
-    """Obstacles to draw: the config's, also when --avoid none ignores them in the solve."""
-    cfg = spec.model.config
-    if cfg is not None and cfg.obstacles:
-        return [(tuple(o.centre), o.radius) for o in cfg.obstacles]
-    return [] if spec.avoidance is None else [(o.centre, o.radius) for o in spec.avoidance.obstacles]
-
-
-def _figure_formats(text: str) -> tuple[str, ...]:
-    """'png,pdf' -> ('png', 'pdf'); a clear usage error otherwise."""
-    formats = tuple(dict.fromkeys(part.strip().lower() for part in text.split(",") if part.strip()))
-    bad = [f for f in formats if f not in FIGURE_FORMATS]
-    if bad or not formats:
-        raise typer.BadParameter(f"{text!r}: must be one or more of {', '.join(FIGURE_FORMATS)}, comma-separated",
-                                 param_hint="--figure-format")
-    return formats
-
-
-def _write_figure(fig, out_dir: Path, stem: str, formats=("png",)) -> list[str]:
-    """Save ``fig`` as ``out_dir/stem.<format>`` for each format, close it; the file names."""
-    import matplotlib.pyplot as plt
-
-    names = []
-    for fmt in formats:
-        fig.savefig(out_dir / f"{stem}.{fmt}", dpi=120 if fmt == "png" else None)
-        names.append(f"{stem}.{fmt}")
-    plt.close(fig)
-    return names
-
-
-def _write_attempts(path: Path, attempts) -> str:
-    """Every payload a search tried, one row each, as ``path`` (CSV, SI units in the header)."""
-    from madl.io.timeseries import write_timeseries
-
-    rows = list(attempts)
-
-    def opt(values):
-        return np.array([np.nan if v is None else v for v in values], dtype=float)
-
-    write_timeseries(path, [
-        ("payload", "kg", np.array([a.payload_kg for a in rows])),
-        ("max_torque_ratio", "", np.array([min(a.max_torque_ratio, 1e300) for a in rows])),
-        ("converged", "", np.array([float(a.converged) for a in rows])),
-        ("allowed", "", np.array([float(a.allowed) for a in rows])),
-        ("cost", "", np.array([a.cost for a in rows])),
-        ("binding_time", "s", opt(a.binding_time_s for a in rows)),
-        ("solves", "", np.array([float(a.n_solves) for a in rows])),
-        ("solve_time", "s", np.array([a.solve_time_s for a in rows])),
-    ])
-    return path.name
-
-
-def _save_figures(model, traj, out_dir: Path, title: str, obstacles=(), formats=("png",)) -> list[str]:
-    from madl.plots.trajectory import trajectory_figures
-
-    names = []
-    for stem, fig in trajectory_figures(model, traj, title=title, obstacles=obstacles).items():
-        names += _write_figure(fig, out_dir, stem, formats)
-    return names
-
-
 @app.command()
 def solve(
     config: str = typer.Argument(..., help="config file or bundled example name"),
@@ -483,52 +335,34 @@ def solve(
     """
     from madl.ocp.problem import build_spec
 
-    formats = _figure_formats(figure_format)
+    formats = figure_formats(figure_format)
     if method not in ("indirect", "direct"):
         err.print(f"[bold red]error:[/] --method {method!r}: must be indirect or direct")
         raise typer.Exit(code=2)
     try:
-        model = _build(config, link_model)
-        spec = _apply_avoid(build_spec(model, payload_mass=payload, impose_bounds=bounds), avoid)
-        options = _solver_options(method, intervals, compile_)
+        model = build_from_config(config, link_model)
+        spec = apply_avoid(build_spec(model, payload_mass=payload, impose_bounds=bounds), avoid)
+        options = solver_options(method, intervals, compile_)
         with err.status(f"solving ({method}, {model.link_model.value}, {spec.payload[0]:g} kg) …") as status:
-            traj = _solve(spec, method, options, status=status)
+            traj = solve_spec(spec, method, options, status=status)
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     summary = traj.summary()
     summary["config"] = model.config.name if model.config else config
     if out_dir is not None:
         from madl.ocp.solution import save_trajectory
 
         save_trajectory(traj, out_dir, extra={"config": model.config.name if model.config else config}, config=model.config)
-        summary["figures"] = _save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})",
-                                           _obstacles(spec), formats)
+        summary["figures"] = save_figures(model, traj, out_dir, f"{summary['config']} ({model.link_model.value}, {method})",
+                                           drawn_obstacles(spec), formats)
         summary["out_dir"] = str(out_dir)
     if as_json:
         print(json.dumps(summary, indent=2))
     else:
-        out.print(_trajectory_table(summary, f"{summary['config']}: optimal trajectory"))
+        out.print(trajectory_table(summary, f"{summary['config']}: optimal trajectory"))
     if not traj.success:
         err.print(f"[bold red]error:[/] {traj.message}", markup=True, highlight=False)
         raise typer.Exit(code=1)
-
-
-def _scan_figure(attempts, out_dir: Path, formats=("png",)) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    pts = sorted((a.payload_kg, a.max_torque_ratio) for a in attempts if np.isfinite(a.max_torque_ratio))
-    if pts:
-        ax.plot(*zip(*pts), "o-", color="tab:blue", label="largest torque ratio")
-    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="envelope")
-    ax.set_xlabel("payload m_p [kg]")
-    ax.set_ylabel("max |u + K2·ω| / K1")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return _write_figure(fig, out_dir, "payload_scan", formats)
 
 
 @app.command()
@@ -563,10 +397,10 @@ def payload(
     Example: madl payload paper-case1 --link-model rigid --criterion touch --search bisection --json
     """
     from madl.ocp.problem import build_spec
-    from madl.payload import (Criterion, SearchMethod, default_max_jump, max_feasible_payload, search_bisection,
+    from madl.payload import (Criterion, default_max_jump, max_feasible_payload, search_bisection,
                               search_two_stage, touch_evaluator)
 
-    formats = _figure_formats(figure_format)
+    formats = figure_formats(figure_format)
 
     try:
         crit = Criterion(criterion)
@@ -580,8 +414,8 @@ def payload(
         err.print(f"[bold red]error:[/] --method {method!r}: must be indirect or direct")
         raise typer.Exit(code=2)
     try:
-        model = _build(config, link_model)
-        spec = _apply_avoid(build_spec(model, impose_bounds=False), avoid)
+        model = build_from_config(config, link_model)
+        spec = apply_avoid(build_spec(model, impose_bounds=False), avoid)
         scan_attempts = []
         with err.status("MADL …") as status:
             def progress(attempt, n):
@@ -589,7 +423,7 @@ def payload(
                               f"torque ratio {attempt.max_torque_ratio:.3f}" + ("" if attempt.converged else " (not converged)"))
 
             if crit is Criterion.TOUCH:
-                evaluate = touch_evaluator(spec, method, _solver_options(method, None, compile_))
+                evaluate = touch_evaluator(spec, method, solver_options(method, None, compile_))
                 if scan:
                     if not scan_max > m_min:
                         from madl.errors import InputError
@@ -620,7 +454,7 @@ def payload(
                 result = max_feasible_payload(spec, DirectOptions(compile=compile_), m_max=m_max,
                                               guess=seed if seed.success else None)
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     summary = result.summary()
     summary["config"] = model.config.name if model.config else config
     summary["link_model"] = model.link_model.value
@@ -643,14 +477,14 @@ def payload(
 
         out_dir.mkdir(parents=True, exist_ok=True)
         rows = result.attempts
-        files = ["summary.json", _write_attempts(out_dir / "payload_attempts.csv", rows)]
+        files = ["summary.json", write_attempts(out_dir / "payload_attempts.csv", rows)]
         if scan_attempts:
-            files += _scan_figure(scan_attempts + list(rows), out_dir, formats)
+            files += scan_figure(scan_attempts + list(rows), out_dir, formats)
         if result.trajectory is not None:
             save_trajectory(result.trajectory, out_dir, extra={"payload_study": summary}, config=model.config)
-            files += ["trajectory.csv"] + _save_figures(model, result.trajectory, out_dir,
+            files += ["trajectory.csv"] + save_figures(model, result.trajectory, out_dir,
                                                         f"{summary['config']} at {summary['payload_max_kg']:.4g} kg ({crit.value})",
-                                                        _obstacles(spec), formats)
+                                                        drawn_obstacles(spec), formats)
         else:
             (out_dir / "summary.json").write_text(json.dumps({"payload_study": summary}, indent=2, default=str) + "\n")
         summary["files"] = files
@@ -668,64 +502,6 @@ def payload(
     if not result.success:
         err.print(f"[bold red]error:[/] {result.message}", markup=True, highlight=False)
         raise typer.Exit(code=1)
-
-
-def _parse_link_models(text: str) -> list[LinkModel]:
-    models = []
-    for part in text.split(","):
-        part = part.strip()
-        try:
-            models.append(LinkModel(part))
-        except ValueError:
-            raise typer.BadParameter(f"{part!r}: must be rigid, linear or nonlinear", param_hint="--link-models")
-    return models
-
-
-def _compare_output(cfg, rows, out_dir: Optional[Path], title: str, formats=("png",)) -> dict:
-    from madl.plots.trajectory import trajectory_figures
-
-    summary = {"config": cfg.name, "rows": [r.summary() for r in rows]}
-    if out_dir is not None:
-        from madl.ocp.solution import save_trajectory
-
-        out_dir.mkdir(parents=True, exist_ok=True)
-        done = [r for r in rows if r.touch.trajectory is not None]
-        if done:
-            figs = trajectory_figures([r.model for r in done], [r.touch.trajectory for r in done],
-                                      [r.link_model for r in done], title=title)
-            summary["figures"] = [name for stem, fig in figs.items() for name in _write_figure(fig, out_dir, stem, formats)]
-        tables = []
-        for r in rows:
-            tables.append(_write_attempts(out_dir / f"payload_attempts-touch-{r.link_model}.csv", r.touch.attempts))
-            if r.feasible is not None:
-                tables.append(_write_attempts(out_dir / f"payload_attempts-feasible-{r.link_model}.csv", r.feasible.attempts))
-        summary["payload_tables"] = tables
-        for r in done:
-            save_trajectory(r.touch.trajectory, out_dir / f"touch-{r.link_model}", extra={"payload_study": r.touch.summary()},
-                            config=cfg)
-            if r.feasible is not None and r.feasible.trajectory is not None:
-                save_trajectory(r.feasible.trajectory, out_dir / f"feasible-{r.link_model}",
-                                extra={"payload_study": r.feasible.summary()}, config=cfg)
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-        summary["out_dir"] = str(out_dir)
-    return summary
-
-
-def _compare_table(summary: dict, title: str) -> Table:
-    table = Table("link model", "touch MADL [kg]", "binding", "cost at MADL", "peak ratio", "peak tip defl. [mm]",
-                  "feasible MADL [kg]", "solves", "time [s]", title=title)
-
-    def fmt(v, spec=".4g"):
-        return "—" if v is None else format(v, spec)
-
-    for r in summary["rows"]:
-        binding = "—" if r["touch_binding_actuator"] is None else f"{r['touch_binding_actuator']} @ {r['touch_binding_time_s']:.2f} s"
-        if r.get("touch_limited_by") == "failed_solve":
-            binding = "failed solve above (not a bound)"
-        table.add_row(r["link_model"], fmt(r["touch_kg"]), binding, fmt(r["cost_at_touch"]), fmt(r["peak_torque_ratio"], ".3f"),
-                      fmt(None if r["peak_tip_deflection_m"] is None else 1e3 * r["peak_tip_deflection_m"], ".3g"),
-                      fmt(r["feasible_kg"]), str(r["touch_solves"]), f"{r['touch_time_s']:.1f}")
-    return table
 
 
 @app.command()
@@ -746,36 +522,23 @@ def compare(
     """
     from madl.studies import compare_link_models
 
-    formats = _figure_formats(figure_format)
-    models = _parse_link_models(link_models)
+    formats = figure_formats(figure_format)
+    models = parse_link_models(link_models)
     try:
-        cfg = _with_modes(load_config(config), modes)
+        cfg = with_modes(load_config(config), modes)
         with err.status("comparing …") as status:
             rows = compare_link_models(cfg, models, feasible=feasible, e=accuracy, compile=compile_,
                                        progress=lambda text: status.update(text + " …"))
     except MadlError as exc:
-        _fail(exc)
-    summary = _compare_output(cfg, rows, out_dir, f"{cfg.name}: touch MADL per link model", formats)
+        fail(exc)
+    summary = compare_output(cfg, rows, out_dir, f"{cfg.name}: touch MADL per link model", formats)
     if as_json:
         print(json.dumps(summary, indent=2, default=str))
     else:
-        out.print(_compare_table(summary, f"{cfg.name}: maximum allowable dynamic load"))
+        out.print(compare_table(summary, f"{cfg.name}: maximum allowable dynamic load"))
     if not all(r["success"] for r in summary["rows"]):
         err.print("[bold red]error:[/] at least one study failed (see the table)")
         raise typer.Exit(code=1)
-
-
-def _folder_config(folder: Path, config: Optional[str], modes: Optional[int]):
-    """The config given, else the one saved in the folder; with --modes applied."""
-    from madl.errors import InputError
-    from madl.ocp.solution import saved_config
-
-    if config is not None:
-        return _with_modes(load_config(config), modes)
-    cfg = saved_config(folder)
-    if cfg is None:
-        raise InputError(f"{folder}: this folder holds no config_as_solved (written by an older madl); pass --config")
-    return _with_modes(cfg, modes)
 
 
 @app.command()
@@ -794,23 +557,23 @@ def show(
     from madl.model.model import build_model
     from madl.ocp.solution import load_trajectory
 
-    formats = _figure_formats(figure_format)
+    formats = figure_formats(figure_format)
     try:
         traj = load_trajectory(folder)
         record = json.loads((folder / "summary.json").read_text())
         summary = traj.summary()
         names = []
         if figures:
-            cfg = _folder_config(folder, config, None)
+            cfg = folder_config(folder, config, None)
             model = build_model(cfg, LinkModel(traj.link_model))
             obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
-            names = _save_figures(model, traj, folder, f"{cfg.name} ({traj.link_model}, {traj.method})", obstacles, formats)
+            names = save_figures(model, traj, folder, f"{cfg.name} ({traj.link_model}, {traj.method})", obstacles, formats)
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     if as_json:
         print(json.dumps({**record, "figures": names}, indent=2, default=str))
         return
-    out.print(_trajectory_table(summary, f"{folder}: saved trajectory"))
+    out.print(trajectory_table(summary, f"{folder}: saved trajectory"))
     prov = record.get("provenance") or {}
     if prov:
         out.print(f"madl {prov.get('madl_version')}, commit {prov.get('git_commit')}, {prov.get('machine')}, "
@@ -841,7 +604,7 @@ def animate(
 
     try:
         traj = load_trajectory(folder)
-        cfg = _folder_config(folder, config, modes)
+        cfg = folder_config(folder, config, modes)
         model = build_model(cfg, LinkModel(traj.link_model))
         obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
         influence = cfg.task.avoidance.rho0 if cfg.task is not None and cfg.obstacles else None
@@ -850,17 +613,8 @@ def animate(
             path = animate_trajectory(model, traj, target, fmt=fmt, frames=frames, fps=fps,
                                       deflection_scale=deflection_scale, obstacles=obstacles, influence=influence)
     except MadlError as exc:
-        _fail(exc)
+        fail(exc)
     out.print(f"written {path}", markup=False, highlight=False)
-
-
-STUDIES = {
-    "paper-case1": "case study 1 (section 4.1): minimum effort, MADL for rigid, linear and nonlinear links",
-    "paper-case2": "case study 2 (section 4.2): minimum vibration against minimum effort, linear and nonlinear links",
-    "paper-case3": "case study 3 (section 4.3): MADL with and without the obstacle, and its dependence on eta and rho0",
-}
-DEFAULT_LINK_MODELS = {"paper-case1": "rigid,linear,nonlinear", "paper-case2": "linear,nonlinear",
-                       "paper-case3": "rigid,linear,nonlinear"}
 
 
 @app.command()
@@ -900,198 +654,42 @@ def run(
     if name not in STUDIES:
         err.print(f"[bold red]error:[/] {name!r}: no bundled study; available: " + ", ".join(STUDIES))
         raise typer.Exit(code=1)
-    formats = _figure_formats(figure_format)
-    models = _parse_link_models(link_models or DEFAULT_LINK_MODELS[name])
+    formats = figure_formats(figure_format)
+    models = parse_link_models(link_models or DEFAULT_LINK_MODELS[name])
     out_dir = out_dir or Path("results") / name
     if name == "paper-case2":
-        _run_vibration(name, models, modes, after, compile_, out_dir, as_json, formats)
+        run_vibration_study(name, models, modes, after, compile_, out_dir, as_json, formats)
         return
     if name == "paper-case3":
-        _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir, as_json, formats)
+        run_obstacle_study(name, models, modes, accuracy, sweep, compile_, out_dir, as_json, formats)
         return
     if feasible == "all":
         feas = list(models)
     elif feasible == "none":
         feas = []
     else:
-        feas = _parse_link_models(feasible)
+        feas = parse_link_models(feasible)
     from madl.studies import compare_link_models
 
     try:
-        cfg = _with_modes(load_config(name), modes)
+        cfg = with_modes(load_config(name), modes)
         with err.status(f"{name} …") as status:
             rows = compare_link_models(cfg, models, feasible=feas, e=accuracy, compile=compile_,
                                        progress=lambda text: status.update(text + " …"))
     except MadlError as exc:
-        _fail(exc)
-    summary = _compare_output(cfg, rows, out_dir, f"{name}: trajectories at the touch MADL", formats)
+        fail(exc)
+    summary = compare_output(cfg, rows, out_dir, f"{name}: trajectories at the touch MADL", formats)
     summary["study"] = STUDIES[name]
     summary["modes_per_link"] = [link.modes for link in cfg.arm.links]
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if as_json:
         print(json.dumps(summary, indent=2, default=str))
     else:
-        out.print(_compare_table(summary, f"{name}: maximum allowable dynamic load"))
+        out.print(compare_table(summary, f"{name}: maximum allowable dynamic load"))
         out.print(f"written to {out_dir}/", markup=False, highlight=False)
     if not all(r["success"] for r in summary["rows"]):
         err.print("[bold red]error:[/] at least one study failed (see the table)")
         raise typer.Exit(code=1)
-
-
-def _run_obstacle(name, models, modes, accuracy, sweep, compile_, out_dir: Path, as_json: bool, formats=("png",)) -> None:
-    import dataclasses
-
-    from madl.ocp.solution import save_trajectory
-    from madl.plots.trajectory import path_figure, torques_figure
-    from madl.studies.obstacle import obstacle_study, potential_sweep
-
-    try:
-        cfg = _with_modes(load_config(name), modes)
-        with err.status(f"{name} …") as status:
-            rows = obstacle_study(cfg, models, e=accuracy, compile=compile_, progress=lambda t: status.update(t + " …"))
-            sweep_rows = potential_sweep(cfg, e=accuracy, compile=compile_,
-                                         progress=lambda t: status.update(t + " …")) if sweep else []
-    except MadlError as exc:
-        _fail(exc)
-    av = cfg.task.avoidance
-    summary = {"config": cfg.name, "study": STUDIES[name], "modes_per_link": [link.modes for link in cfg.arm.links],
-               "avoidance": av.model_dump(), "obstacles": [o.model_dump() for o in cfg.obstacles],
-               "rows": [r.summary() for r in rows], "sweep": [dataclasses.asdict(r) for r in sweep_rows]}
-    out_dir.mkdir(parents=True, exist_ok=True)
-    obstacles = [(tuple(o.centre), o.radius) for o in cfg.obstacles]
-    done = [r for r in rows if r.with_obstacle.trajectory is not None]
-    figures = []
-    if done:
-        items = [(r.model, r.with_obstacle.trajectory, f"{r.link_model}, obstacle") for r in done]
-        items += [(r.model, r.without.trajectory, f"{r.link_model}, no obstacle") for r in done if r.without.trajectory is not None]
-        figs = {"path": path_figure([i[0] for i in items], [i[1] for i in items], [i[2] for i in items],
-                                    f"{name}: paths at the touch MADL (Fig. 10a)", obstacles),
-                "torques": torques_figure([i[0] for i in items], [i[1] for i in items], [i[2] for i in items],
-                                          f"{name}: torques at the touch MADL (Fig. 10b)")}
-        for stem, fig in figs.items():
-            figures += _write_figure(fig, out_dir, stem, formats)
-    tables = []
-    for r in rows:
-        for tag, res in (("with", r.with_obstacle), ("without", r.without)):
-            tables.append(_write_attempts(out_dir / f"payload_attempts-{tag}-{r.link_model}.csv", res.attempts))
-            if res.trajectory is not None:
-                save_trajectory(res.trajectory, out_dir / f"touch-{tag}-{r.link_model}", extra={"payload_study": res.summary()},
-                                config=cfg)
-    summary["figures"] = figures
-    summary["payload_tables"] = tables
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if as_json:
-        print(json.dumps(summary, indent=2, default=str))
-    else:
-        def kg(v):
-            return "none" if v is None else f"{v:.4g}"
-
-        table = Table("links", "MADL without [kg]", "MADL with obstacle [kg]", "binding (with)", "min clearance [m]",
-                      "closest part", title=f"{name}: touch MADL, eta = {av.eta:g}, rho0 = {av.rho0:g} m, base: {av.base}")
-        for r in summary["rows"]:
-            table.add_row(r["link_model"], kg(r["madl_without_kg"]), kg(r["madl_with_kg"]), str(r["binding_with"]),
-                          "—" if r["min_clearance_m"] is None else f"{r['min_clearance_m']:.3f}", str(r["closest_part"]))
-        out.print(table)
-        if sweep_rows:
-            st = Table("base", "eta", "rho0 [m]", "rigid MADL [kg]", "binding", "min clearance [m]",
-                       title="rigid touch MADL against the potential's parameters")
-            for r in sweep_rows:
-                st.add_row(r.base, f"{r.eta:g}", f"{r.rho0:g}", kg(r.madl_kg), str(r.binding),
-                           "—" if r.min_clearance_m is None else f"{r.min_clearance_m:.3f}")
-            out.print(st)
-        out.print(f"written to {out_dir}/", markup=False, highlight=False)
-    failed = [r for r in summary["rows"] if not r["success"]]
-    for r in failed:
-        err.print(f"[bold red]error:[/] {r['link_model']}: {r['message_with'] if r['madl_with_kg'] is None else r['message_without']}",
-                  markup=True, highlight=False)
-    if failed:
-        raise typer.Exit(code=1)
-
-
-def _vibration_table(summary: dict, title: str) -> Table:
-    table = Table("links", "cost", "½∫uᵀu", "peak defl. [mm]", "RMS defl. [mm]", "E_f peak, mean [J]",
-                  "E_f after [J]", "ratio", title=title)
-
-    def mm(values):
-        return "—" if values is None else "/".join(f"{1e3 * v:.2g}" for v in values)
-
-    def g(v, spec=".3g"):
-        return "—" if v is None else format(v, spec)
-
-    for r in summary["rows"]:
-        energy = "—" if not r["success"] else f"{r['peak_flexural_energy_J']:.3g}, {r['mean_flexural_energy_J']:.3g}"
-        table.add_row(r["link_model"], r["cost_preset"] if r["success"] else f"{r['cost_preset']} ({r['status']})",
-                      g(r.get("effort"), ".4g"), mm(r.get("peak_tip_deflection_m")), mm(r.get("rms_tip_deflection_m")),
-                      energy, g(r.get("residual_flexural_energy_J"), ".1e"), g(r["max_torque_ratio"]))
-    return table
-
-
-def _run_vibration(name, models, modes, after, compile_, out_dir: Path, as_json: bool, formats=("png",)) -> None:
-    from madl.studies.vibration import vibration_study
-
-    if not np.isfinite(after) or after <= 0:
-        raise typer.BadParameter(f"{after} s: must be > 0", param_hint="--after")
-    try:
-        cfg = _with_modes(load_config(name), modes)
-        with err.status(f"{name} …") as status:
-            rows = vibration_study(cfg, models, after_s=after, compile=compile_,
-                                   progress=lambda text: status.update(text + " …"))
-    except MadlError as exc:
-        _fail(exc)
-    summary = {"config": cfg.name, "study": STUDIES[name], "modes_per_link": [link.modes for link in cfg.arm.links],
-               "payload_kg": cfg.payload.mass, "rows": [r.summary() for r in rows]}
-    _write_vibration(rows, summary, out_dir, name, formats)
-    if as_json:
-        print(json.dumps(summary, indent=2, default=str))
-    else:
-        out.print(_vibration_table(summary, f"{name}: vibration, bounds not imposed, {cfg.payload.mass:g} kg payload "
-                                            "(deflections: link 1/link 2)"))
-        out.print(f"written to {out_dir}/", markup=False, highlight=False)
-    failed = [r for r in summary["rows"] if not r["success"]]
-    for r in failed:
-        err.print(f"[bold red]error:[/] {r['link_model']}, {r['cost_preset']}: {r['message']}", markup=True, highlight=False)
-    if failed:
-        raise typer.Exit(code=1)
-
-
-def _write_vibration(rows, summary: dict, out_dir: Path, name: str, formats=("png",)) -> None:
-    from madl.ocp.solution import save_trajectory
-    from madl.plots.trajectory import deflection_figure, path_figure, torques_figure
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    done = [r for r in rows if r.trajectory.success]
-    figures = []
-    for cost in dict.fromkeys(r.cost for r in done):
-        sel = [r for r in done if r.cost == cost]
-        figs = {
-            f"path-{cost}": path_figure([r.model for r in sel], [r.trajectory for r in sel], [r.link_model for r in sel],
-                                        f"{name}: {cost} paths (Fig. 8)"),
-            f"torques-{cost}": torques_figure([r.model for r in sel], [r.trajectory for r in sel],
-                                              [r.link_model for r in sel], f"{name}: {cost} torques"),
-        }
-        for stem, fig in figs.items():
-            figures += _write_figure(fig, out_dir, stem, formats)
-    if done:
-        fig = deflection_figure([r.model for r in done], [r.trajectory for r in done],
-                                [f"{r.link_model}, {r.cost}" for r in done], f"{name}: flexural deflections (Fig. 9)")
-        figures += _write_figure(fig, out_dir, "deflection", formats)
-    for r in rows:
-        save_trajectory(r.trajectory, out_dir / f"{r.cost}-{r.link_model}", extra={"vibration": r.summary()},
-                        config=r.model.config)
-    summary["figures"] = figures
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    summary["out_dir"] = str(out_dir)
-
-
-def _with_modes(cfg, modes: Optional[int]):
-    if modes is None:
-        return cfg
-    from madl.config.load import config_to_dict, parse_config
-
-    data = config_to_dict(cfg)
-    for link in data["arm"]["links"]:
-        link["modes"] = modes
-    return parse_config(data)
 
 
 def main() -> None:
