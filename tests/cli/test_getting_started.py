@@ -71,7 +71,8 @@ def _check_outputs(folder: Path, model: str) -> None:
     around = load_trajectory(folder / "results" / "my-arm-obstacle")
     assert around.success and around.clearance["min_clearance_m"] > 0
     hard = load_trajectory(folder / "results" / "my-arm-constraint")
-    assert hard.success and hard.clearance["min_clearance_m"] >= 0.05 - 1e-4  # margin of the appended task
+    assert hard.success and hard.clearance["min_clearance_m"] >= 0.1 - 1e-4  # margin of the appended task
+    assert hard.max_torque_ratio <= 1.0 + 1e-6  # the bounds were imposed too
 
 
 def test_the_guide_runs_fast_with_rigid_links(tmp_path):

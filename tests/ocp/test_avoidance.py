@@ -198,3 +198,26 @@ def test_bad_geometry_is_refused_before_any_solve():
 
     with pytest.raises((ConfigError, ValidationError), match=r"obstacles\[0\]\.radius = -0.05 m: must be > 0"):
         parse(_with(data, obstacles=[{"centre": [1.1, -0.55], "radius": -0.05}]))
+
+
+def test_hard_constraints_start_from_the_obstacle_free_optimum_when_no_guess_is_given():
+    """A post on the three-link example's path, motor bounds imposed: the constrained direct solve
+    starts from the obstacle-free optimum (which collides), ends clear by the margin, and cannot be
+    cheaper than the obstacle-free optimum. Without that seed IPOPT starts on a straight line."""
+    data = config_to_dict(load_config("three-link-arm"))
+    data["obstacles"] = [{"centre": [0.93, 0.80], "radius": 0.05}]
+    data["task"]["avoidance"] = {"method": "constraint", "margin": 0.05}
+    model = build_model(parse_config(data), LinkModel.RIGID)
+    spec = build_spec(model)
+    options = DirectOptions(compile=False)
+    free = solve_direct(spec.with_avoidance(None), options)
+    assert free.success
+    assert clearance_report(model, spec.avoidance, free.t, free.x)["collides"]  # the post is in the way
+    traj = solve_direct(spec, options)
+    assert traj.success, traj.message
+    assert "seeded from the solution without the obstacles" in traj.message
+    assert traj.clearance["min_clearance_m"] >= 0.05 - 1e-4
+    assert traj.max_torque_ratio <= 1.0 + 1e-6
+    assert traj.cost >= free.cost - 1e-9
+    plain = solve_direct(spec, dataclasses.replace(options, seed_without_obstacles=False))
+    assert "seeded" not in plain.message

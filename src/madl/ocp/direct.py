@@ -68,6 +68,14 @@ class DirectOptions:
         Use the model's f compiled with its derivatives (cached on disk).
     ipopt
         Further IPOPT options as (name, value) pairs, e.g. (("mu_init", 1e-4),).
+    seed_without_obstacles
+        With hard clearance constraints (``avoidance.method = constraint``) and
+        no guess, first solve the same problem without the obstacles and start
+        from that. The default straight-line start can cross an obstacle, and
+        IPOPT then ends "locally infeasible" (measured: the three-link example
+        with a post at (1.0, 0.86) m, bounds imposed), while from the
+        obstacle-free optimum it converges in ~30 iterations. The result's
+        message says so.
     """
 
     scheme: Scheme = Scheme.HERMITE_SIMPSON
@@ -79,6 +87,7 @@ class DirectOptions:
     print_level: int = 0
     replay: bool = True
     ipopt: tuple = ()
+    seed_without_obstacles: bool = True
 
     def __post_init__(self):
         for pair in self.ipopt:
@@ -274,6 +283,14 @@ def solve_direct(
         are infeasible, or the replay missed the goal.
     """
     options = options or DirectOptions()
+    seed = None
+    if (guess is None and spec.avoidance is not None and not spec.potential_active and payload_range is None
+            and options.seed_without_obstacles):
+        (progress or (lambda text: None))("seeding: the same problem without the obstacles")
+        seed = solve_direct(spec.with_avoidance(None), options, progress=progress)
+        if seed.status in (SolveStatus.NOT_CONVERGED, SolveStatus.INFEASIBLE):
+            seed = None  # nothing to start from: the default start, and the message says so
+        guess = seed
     L = spec.layout
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
     if guess is not None and guess.x.shape[0] == spec.layout.nx and np.isfinite(guess.omega_max_path):
@@ -325,6 +342,12 @@ def solve_direct(
         worst = "; ".join(f"{name} violated by {v:.3g}{where}" for name, v, where in violations[:3] if v > 1e-6)
         message = f"IPOPT: {status_text}" + (f"; largest violations: {worst}" if worst else "")
         failed_status = SolveStatus.INFEASIBLE if "nfeasible" in status_text else SolveStatus.NOT_CONVERGED
+    if seed is not None:
+        message += f"; seeded from the solution without the obstacles (J = {seed.cost:.6g})"
+        wall += seed.solve_time_s
+    elif guess is None and spec.avoidance is not None and not spec.potential_active and options.seed_without_obstacles \
+            and payload_range is None:
+        message += "; the solve without the obstacles failed, so it started from the default guess"
     traj = finish(
         spec,
         method="direct",
