@@ -123,3 +123,30 @@ def test_trajectory_round_trips_through_its_folder(tmp_path):
     for name in ("t", "x", "u", "lam", "lower", "upper", "torque_ratio", "payload", "terminal_error"):
         np.testing.assert_array_equal(getattr(back, name), getattr(traj, name))
     assert back.summary() == traj.summary()
+
+
+def test_a_warm_start_that_leaves_newtons_basin_fails_on_a_capped_mesh_and_says_so():
+    """Three-link arm, rigid, equal effort weights: from the 1.5 kg optimum, 3.5 kg does not converge
+    (measured). The failure
+    must be reported (not_converged, solve_bvp's reason) and stop at NODE_GROWTH x the starting mesh
+    instead of the 50,000-node memory limit; the payload searches then fall back on continuation."""
+    from madl.config.load import config_to_dict, load_config
+    from madl.config.schema import LinkModel
+    from madl.model.model import build_model
+    from madl.ocp.indirect import NODE_GROWTH
+
+    data = config_to_dict(load_config("three-link-arm"))
+    data["task"]["cost"]["R"] = 1.0
+    spec = build_spec(build_model(parse_config(data), LinkModel.RIGID), impose_bounds=False)
+    options = IndirectOptions(compile=False)
+    near = solve_indirect(spec.with_payload(1.5), options)
+    assert near.success
+    far = solve_indirect(spec.with_payload(3.5), options, guess=near)
+    assert far.status is SolveStatus.NOT_CONVERGED
+    assert "maximum number of mesh nodes" in far.message
+    assert far.mesh_intervals + 1 <= NODE_GROWTH * (near.mesh_intervals + 1)
+    # the same payload is reachable: the continuation the searches use converges
+    steps = near
+    for m in (2.0, 2.5, 3.0, 3.5):
+        steps = solve_indirect(spec.with_payload(m), options, guess=steps)
+        assert steps.success, (m, steps.message)

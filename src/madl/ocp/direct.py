@@ -140,7 +140,7 @@ def initial_guess(spec: OcpSpec, t: np.ndarray, guess: Trajectory | None = None)
     return x, np.zeros((L.nu, t.size))
 
 
-_TRANSCRIPTIONS: dict = {}  # the last-built NLP, keyed by everything it depends on
+_TRANSCRIPTIONS: dict = {}  # the last two NLPs built, keyed by everything they depend on
 
 
 class _Transcription:
@@ -284,8 +284,9 @@ def solve_direct(
     """
     options = options or DirectOptions()
     seed = None
-    if (guess is None and spec.avoidance is not None and not spec.potential_active and payload_range is None
-            and options.seed_without_obstacles):
+    seeding = (guess is None and spec.avoidance is not None and not spec.potential_active and payload_range is None
+               and options.seed_without_obstacles)
+    if seeding:
         (progress or (lambda text: None))("seeding: the same problem without the obstacles")
         seed = solve_direct(spec.with_avoidance(None), options, progress=progress)
         if seed.status in (SolveStatus.NOT_CONVERGED, SolveStatus.INFEASIBLE):
@@ -308,7 +309,9 @@ def solve_direct(
     if tr is None:
         say(f"building the NLP ({options.scheme.value}, {n} intervals)")
         tr = _Transcription(spec, options, n, payload_range, effort_weight)
-        _TRANSCRIPTIONS.clear()  # keep one NLP per process: they are large
+        # keep two NLPs per process (they are large): a constrained solve and its obstacle-free seed
+        while len(_TRANSCRIPTIONS) >= 2:
+            _TRANSCRIPTIONS.pop(next(iter(_TRANSCRIPTIONS)))
         _TRANSCRIPTIONS[key] = tr
     start = time.perf_counter()
     x_init, u_init = initial_guess(spec, tr.t, guess)
@@ -345,8 +348,7 @@ def solve_direct(
     if seed is not None:
         message += f"; seeded from the solution without the obstacles (J = {seed.cost:.6g})"
         wall += seed.solve_time_s
-    elif guess is None and spec.avoidance is not None and not spec.potential_active and options.seed_without_obstacles \
-            and payload_range is None:
+    elif seeding:
         message += "; the solve without the obstacles failed, so it started from the default guess"
     traj = finish(
         spec,
