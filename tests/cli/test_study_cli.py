@@ -101,6 +101,11 @@ def test_run_paper_case3_rigid_without_sweep(tmp_path):
     assert res.exit_code == 0, res.output
     row = json.loads(res.stdout)["rows"][0]
     assert row["madl_with_kg"] <= row["madl_without_kg"]  # the obstacle never raises the MADL
+    # regression (tests/regression/reference.py): e = 0.1 kg, so each MADL is within e of the stored one
+    from tests.regression.reference import CASE3_RIGID_KG
+
+    assert abs(row["madl_without_kg"] - CASE3_RIGID_KG["without"]) <= 0.1
+    assert abs(row["madl_with_kg"] - CASE3_RIGID_KG["with"]) <= 0.1
     assert row["min_clearance_m"] > 0
     back = load_trajectory(out / "touch-with-rigid")
     assert back.clearance["min_clearance_m"] == row["min_clearance_m"]

@@ -1,0 +1,56 @@
+"""Case-study figures stored as regression references, with how they were produced.
+
+Produced on 2026-12-15 by madl at commit aaeaef2 (before the refactoring of
+issue 12 and the solver work of issue 13), on the reference machine (2 cores),
+with the bundled configs. The clamped-mass basis of those runs was built for
+the config's 0.5 kg payload and kept while the payload changed; the flexible
+references therefore apply to a basis frozen at 0.5 kg.
+
+Commands (each prints the figure quoted):
+
+* solves at 0.5 kg, bounds not imposed, indirect, default options::
+
+      madl solve paper-case1 --link-model rigid --no-bounds --json          # cost, max_torque_ratio
+      madl solve paper-case1 --link-model nonlinear --modes 1 --no-bounds --json
+      madl solve paper-case1 --link-model linear --modes 1 --no-bounds --json
+      madl solve paper-case1 --no-bounds --json                            # nonlinear, 2 modes (89 s then)
+
+* touch MADL by bisection (Python: ``search_bisection(touch_evaluator(spec), e=...)``)::
+
+      madl payload paper-case1 --link-model rigid --accuracy 0.1 --json     # 7.5816 kg, 7 solves
+      madl payload paper-case1 --link-model rigid --accuracy 0.01 --json    # 7.6109 kg, 9 solves
+      madl payload paper-case1 --modes 1 --json                             # 6.68 kg (docs/case-studies.md)
+
+  The rigid attempts bracket the touch payload (largest ratio = 1) between
+  7.6109 kg (ratio 0.99989) and 7.6159 kg (1.000105).
+
+* feasible MADL, one NLP seeded from the unbounded optimum at 0.5 kg::
+
+      madl payload paper-case1 --link-model rigid --criterion feasible --json   # 24.30 kg
+
+* case study 3, rigid links, centre-point base (``madl run paper-case3 --link-models rigid --no-sweep``):
+  15.75 kg without the obstacle, 8.20 kg with it.
+"""
+
+from __future__ import annotations
+
+COMMIT = "aaeaef2"
+
+# cost J [N²·m²·s] and largest torque ratio of the unbounded minimum-effort optimum at 0.5 kg
+SOLVE_0_5_KG = {
+    ("rigid", 0): {"cost": 124.95463723313883, "max_torque_ratio": 0.7067491491578636},
+    ("linear", 1): {"cost": 124.95577884975859, "max_torque_ratio": 0.7071708540026035},
+    ("nonlinear", 1): {"cost": 124.95797037385964, "max_torque_ratio": 0.7074748179847351},
+    ("nonlinear", 2): {"cost": 124.92198508677046},
+}
+
+# rigid links: unbounded optimum at these payloads [kg] -> (cost, largest torque ratio)
+RIGID_SOLVES = {5.0: (444.53456273855653, 0.8810807830812386), 7.6: (708.2553324046817, 0.9994128772608727),
+                7.62: (710.5054000857227, 1.0002860674328418)}
+
+RIGID_TOUCH_BRACKET_KG = (7.61086, 7.61586)  # allowed / not allowed neighbours at e = 0.01
+RIGID_TOUCH_E_0_1_KG = 7.581552170802591
+RIGID_TOUCH_E_0_01_KG = 7.61086231990878
+NONLINEAR_1_MODE_TOUCH_KG = 6.68  # e = 0.1, joint 2 binds at 1.88 s with ratio 0.996
+RIGID_FEASIBLE_KG = 24.30  # the NLP's local maximum from the unbounded optimum at 0.5 kg
+CASE3_RIGID_KG = {"without": 15.75, "with": 8.20}

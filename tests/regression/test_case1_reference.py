@@ -1,0 +1,90 @@
+"""Case-study figures against the references stored in ``reference.py``.
+
+The tolerances come from the solvers' own accuracy, not from the spread of
+the numbers:
+
+* costs, rtol 1e-5: the indirect solver's default collocation tolerance
+  (1e-3, relative residual) gives the cost to ~4e-8 relative (measured:
+  tol 1e-3 and 1e-6 agree to 4e-8, docs/optimal-control.md), and another mesh
+  of a scheme of the same or higher order moves it by ~1e-6. 1e-5 still tells
+  rigid from one mode per link (3e-5 apart) and one mode from two (3e-4).
+* largest torque ratio, rtol 1e-4: it is a maximum over the solver's points,
+  so the mesh enters it to first order in the time step near the peak.
+* touch MADL by bisection with accuracy e: the search returns an allowed
+  payload within e below the touch payload, which the stored attempts
+  bracket; so the result must lie in [bracket_lo − e, bracket_hi].
+* feasible MADL, 0.01 kg: IPOPT's tolerance (1e-8) fixes the NLP's m_p far
+  better; 100 and 200 intervals gave the same 24.30 kg.
+
+The flexible references were computed with the clamped-mass basis built for
+the config's 0.5 kg and kept for every payload (see reference.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from madl.ocp.indirect import IndirectOptions, solve_indirect
+from madl.payload import default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
+from tests.ocp.problems import paper_spec
+from tests.regression import reference as ref
+
+
+def _frozen_spec(link_model: str, modes: int, payload: float | None = 0.5):
+    return paper_spec(link_model, modes=modes, payload=payload)
+
+
+@pytest.mark.parametrize("key", [("rigid", 0), ("linear", 1), ("nonlinear", 1)], ids=lambda k: f"{k[0]}-{k[1]}")
+def test_unbounded_optimum_at_half_a_kilogram_keeps_its_cost_and_peak_ratio(key):
+    link_model, modes = key
+    traj = solve_indirect(_frozen_spec(link_model, modes))
+    assert traj.success, traj.message
+    want = ref.SOLVE_0_5_KG[key]
+    np.testing.assert_allclose(traj.cost, want["cost"], rtol=1e-5, atol=0)  # see module docstring
+    np.testing.assert_allclose(traj.max_torque_ratio, want["max_torque_ratio"], rtol=1e-4, atol=0)
+
+
+@pytest.mark.slow
+def test_two_modes_per_link_keeps_its_cost():
+    traj = solve_indirect(_frozen_spec("nonlinear", 2))
+    assert traj.success, traj.message
+    np.testing.assert_allclose(traj.cost, ref.SOLVE_0_5_KG[("nonlinear", 2)]["cost"], rtol=1e-5, atol=0)
+
+
+def test_rigid_costs_and_ratios_along_the_payload():
+    spec = _frozen_spec("rigid", 0)
+    for m, (cost, ratio) in ref.RIGID_SOLVES.items():
+        traj = solve_indirect(spec.with_payload(m))
+        assert traj.success, traj.message
+        np.testing.assert_allclose(traj.cost, cost, rtol=1e-5, atol=0)
+        np.testing.assert_allclose(traj.max_torque_ratio, ratio, rtol=1e-4, atol=0)
+
+
+@pytest.mark.parametrize("e", [0.1, 0.01])
+def test_rigid_touch_madl_lies_in_the_stored_bracket(e):
+    spec = _frozen_spec("rigid", 0)
+    res = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions()), e=e)
+    lo, hi = ref.RIGID_TOUCH_BRACKET_KG
+    assert res.success and res.notes["limited_by"] == "bound", res.message
+    assert lo - e <= res.payload_max_kg <= hi
+    assert res.trajectory.binding_actuator == "tau_r"
+
+
+def test_rigid_feasible_madl_from_the_unbounded_seed():
+    spec = _frozen_spec("rigid", 0)
+    seed = solve_indirect(spec)
+    res = max_feasible_payload(spec, guess=seed)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.payload_max_kg, ref.RIGID_FEASIBLE_KG, rtol=0, atol=0.01)
+
+
+@pytest.mark.slow
+def test_nonlinear_one_mode_touch_madl():
+    spec = _frozen_spec("nonlinear", 1)
+    res = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions()), e=0.1,
+                           max_jump=default_max_jump(spec.model))
+    assert res.success and res.notes["limited_by"] == "bound", res.message
+    # the stored 6.68 kg was an allowed payload with a not-allowed one <= 0.1 kg above it
+    assert ref.NONLINEAR_1_MODE_TOUCH_KG - 0.1 <= res.payload_max_kg <= ref.NONLINEAR_1_MODE_TOUCH_KG + 0.1
+    assert res.trajectory.binding_actuator == "tau_2"
