@@ -67,7 +67,7 @@ def main() -> None:
     rows = {}
 
     def touch(name, search):
-        ev = touch_evaluator(spec, "indirect", IndirectOptions())
+        ev = touch_evaluator(spec, IndirectOptions())
         res = search(ev, m_min=0.5, step=args.step, e=args.accuracy, max_jump=jump)
         rows[name] = {"payload_max_kg": res.payload_max_kg, "solves": res.solves, "payloads_tried": len(res.attempts),
                       "time_s": res.time_s, "success": res.success, "limited_by": res.notes.get("limited_by"),

@@ -48,10 +48,10 @@ def main() -> None:
     from madl.config.load import config_to_dict, load_config, parse_config
     from madl.config.schema import LinkModel
     from madl.ocp.direct import DirectOptions, solve_direct
-    from madl.ocp.indirect import IndirectOptions, _nu_guess, _seed, hamiltonian_functions, solve_indirect
+    from madl.ocp.indirect import IndirectOptions, _seed, hamiltonian_functions, solve_indirect
     from madl.ocp.mesh import highest_frequency, intervals_for
     from madl.ocp.problem import build_spec
-    from madl.ocp.solution import replay
+    from madl.ocp.replay import replay
 
     data = copy.deepcopy(config_to_dict(load_config("paper-case1")))
     for link in data["arm"]["links"]:
@@ -111,7 +111,7 @@ def main() -> None:
         tn = sol.x
         u = np.array(fns.control.map(tn.size)(sol.y, np.tile(p[:, None], (1, tn.size)), 1.0))
         rep = replay(spec, tn, u, sol.y[: L.nx]) if sol.success else None
-        Lval = np.array(spec.functions()["L"].map(tn.size)(sol.y[: L.nx], u)).ravel()
+        Lval = np.array(spec.functions()["running_cost"].map(tn.size)(sol.y[: L.nx], u)).ravel()
         rows.append(("indirect naive (FD Jacobian, per-node RHS)", wall, tn.size - 1, float(np.trapezoid(Lval, tn)),
                      rep.h if rep else float("nan"), "success" if sol.success else f"failed: {sol.message}"))
 

@@ -21,7 +21,7 @@ import pytest
 
 from madl.config.load import load_config
 from madl.io.timeseries import read_timeseries
-from madl.ocp.solution import load_trajectory
+from madl.io.trajectory import load_trajectory
 
 GUIDE = Path(__file__).resolve().parents[2] / "docs" / "getting-started.md"
 
@@ -60,7 +60,7 @@ def _check_outputs(folder: Path, model: str) -> None:
 
     assert load_config(str(folder / "my-arm.toml")).obstacles  # the copied example, with the obstacle appended
     mine = load_trajectory(folder / "results" / "my-arm")
-    assert mine.success and mine.link_model == model
+    assert mine.success and mine.link_model.value == model
     assert (folder / "results" / "my-arm" / "path.png").is_file()
     madl = json.loads((folder / "results" / "my-arm-madl" / "summary.json").read_text())["payload_study"]
     assert madl["success"] and madl["payload_max_kg"] > 1.0

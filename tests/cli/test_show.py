@@ -11,7 +11,7 @@ from madl.cli.app import app
 from madl.model.model import build_model
 from madl.ocp.indirect import IndirectOptions, solve_indirect
 from madl.ocp.problem import build_spec
-from madl.ocp.solution import load_trajectory, saved_config
+from madl.io.trajectory import load_trajectory, saved_config
 from tests.ocp.problems import link_dict
 
 runner = CliRunner()

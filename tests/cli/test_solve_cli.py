@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from madl.cli.app import app
-from madl.ocp.solution import load_trajectory
+from madl.io.trajectory import load_trajectory
 from tests.ocp.problems import link_dict
 
 runner = CliRunner()

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from madl.cli.app import app
 from madl.io.timeseries import read_timeseries
-from madl.ocp.solution import load_trajectory
+from madl.io.trajectory import load_trajectory
 from tests.ocp.problems import link_dict
 
 runner = CliRunner()
@@ -74,8 +74,8 @@ def test_run_paper_case1_rigid(tmp_path):
 
 def test_run_unknown_study_lists_the_available_ones():
     res = runner.invoke(app, ["run", "paper-case9"])
-    assert res.exit_code == 1
-    assert "paper-case1" in res.stderr
+    assert res.exit_code == 2  # a usage error, before anything runs
+    assert "paper-case1" in res.output and "paper-case9" in res.output
 
 
 def test_run_paper_case2_linear_one_mode(tmp_path):

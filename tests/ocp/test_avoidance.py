@@ -18,6 +18,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from madl.payload import PayloadStatus
+
 from madl.config.load import config_to_dict, load_config, parse_config
 from madl.config.schema import LinkModel
 from madl.errors import ConfigError
@@ -26,7 +28,7 @@ from madl.ocp.avoidance import AvoidMethod, clearance_report
 from madl.ocp.direct import DirectOptions, solve_direct
 from madl.ocp.indirect import IndirectOptions, solve_indirect
 from madl.ocp.problem import build_spec
-from madl.ocp.solution import load_trajectory, save_trajectory
+from madl.io.trajectory import load_trajectory, save_trajectory
 
 MARGIN = 0.01
 
@@ -125,7 +127,7 @@ def test_a_collision_is_a_failed_solve_naming_the_obstacle(case3):
     far = Obstacle((5.0, 3.0), 0.1)
     weak = spec.with_avoidance(dataclasses.replace(spec.avoidance, obstacles=(far, *spec.avoidance.obstacles),
                                                    eta=1e-9, rho0=0.01))  # too weak to push the base off
-    traj = solve_direct(weak, DirectOptions(compile=False))
+    traj = solve_direct(weak, DirectOptions(compile=False), raise_on_failure=False)
     assert traj.status.value == "collision" and not traj.success
     assert "enters obstacles[1]" in traj.message
     assert traj.clearance["parts"]["base"]["obstacle"] == 1
@@ -169,8 +171,8 @@ def test_the_obstacle_does_not_raise_the_touch_madl():
     spec = build_spec(build_model(parse_config(data), LinkModel.RIGID), impose_bounds=False)
     out = {}
     for name, s in (("without", spec.with_avoidance(None)), ("with", spec)):
-        res = search_bisection(touch_evaluator(s, "direct", DirectOptions()), e=0.1)
-        assert res.success and res.notes["limited_by"] == "bound", res.message
+        res = search_bisection(touch_evaluator(s, DirectOptions()), e=0.1)
+        assert res.success and res.status is PayloadStatus.BOUND, res.message
         out[name] = res
     assert out["with"].payload_max_kg <= out["without"].payload_max_kg
     assert out["with"].trajectory.clearance["min_clearance_m"] > 0
@@ -219,5 +221,5 @@ def test_hard_constraints_start_from_the_obstacle_free_optimum_when_no_guess_is_
     assert traj.clearance["min_clearance_m"] >= 0.05 - 1e-4
     assert traj.max_torque_ratio <= 1.0 + 1e-6
     assert traj.cost >= free.cost - 1e-9
-    plain = solve_direct(spec, dataclasses.replace(options, seed_without_obstacles=False))
+    plain = solve_direct(spec, dataclasses.replace(options, seed_without_obstacles=False), raise_on_failure=False)
     assert "seeded" not in plain.message

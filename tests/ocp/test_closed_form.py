@@ -14,7 +14,7 @@ import pytest
 
 from madl.ocp.direct import DirectOptions, Scheme, solve_direct
 from madl.ocp.indirect import IndirectOptions, Seed, solve_indirect
-from madl.ocp.solution import SolveStatus
+from madl.ocp.result import SolveStatus
 from tests.ocp.problems import link_spec
 
 M, LEN = 3.0, 1.0

@@ -16,11 +16,12 @@ import pytest
 from madl import build_model
 from madl.config.load import parse_config
 from madl.errors import ConvergenceError
-from madl.ocp.direct import DirectOptions, Scheme, solve_direct
+from madl.ocp.direct import DirectOptions, solve_direct
 from madl.ocp.indirect import IndirectOptions, solve_indirect
 from madl.ocp.mesh import highest_frequency
 from madl.ocp.problem import build_spec
-from madl.ocp.solution import SolveStatus, load_trajectory, save_trajectory
+from madl.io.trajectory import load_trajectory, save_trajectory
+from madl.ocp.result import SolveStatus
 from tests.ocp.problems import link_spec, two_link_free_goal_dict
 
 FLEX = dict(link_model="nonlinear", modes=1, theta=1.0, tf=0.6, EI=800.0, payload=0.5)
@@ -30,7 +31,7 @@ def test_frequency_sized_mesh_resolves_what_a_coarse_mesh_aliases():
     spec = link_spec(**FLEX)
     omega = highest_frequency(spec.model, [spec.x0], spec.payload)
     assert omega > 200  # the paper's stiff links: a fast mode to alias
-    coarse = solve_direct(spec, DirectOptions(phase_per_interval=2.0, compile=False))
+    coarse = solve_direct(spec, DirectOptions(phase_per_interval=2.0, compile=False), raise_on_failure=False)
     fine = solve_direct(spec, DirectOptions(phase_per_interval=0.25, compile=False))
     assert coarse.solver_stats["return_status"] == "Solve_Succeeded"  # IPOPT is happy ...
     assert coarse.status is SolveStatus.REPLAY_MISS  # ... but the robot would not get there
@@ -52,13 +53,14 @@ def test_mesh_refinement_changes_the_cost_less_than_its_tolerance():
 def test_unreachable_goal_is_reported_infeasible_with_the_bound_named():
     # rest to rest through 1 rad in 1 s needs 6 N·m; the motor has 0.5 N·m
     spec = link_spec(theta=1.0, tf=1.0, stall=0.5, slope=0.0, bounds=True)
-    traj = solve_direct(spec, DirectOptions(intervals=40, compile=False))
+    traj = solve_direct(spec, DirectOptions(intervals=40, compile=False), raise_on_failure=False)
     assert not traj.success
     assert traj.status in (SolveStatus.INFEASIBLE, SolveStatus.NOT_CONVERGED)
     assert "motor bound tau_1" in traj.message or "terminal" in traj.message
-    with pytest.raises(ConvergenceError, match="direct solve failed"):
-        solve_direct(spec, DirectOptions(intervals=40, compile=False), raise_on_failure=True)
-    ind = solve_indirect(spec, IndirectOptions(compile=False))
+    with pytest.raises(ConvergenceError, match="direct solve failed") as raised:  # by default a failure raises
+        solve_direct(spec, DirectOptions(intervals=40, compile=False))
+    assert raised.value.result.status is traj.status  # and carries the judged result
+    ind = solve_indirect(spec, IndirectOptions(compile=False), raise_on_failure=False)
     assert not ind.success
     assert ind.status is not SolveStatus.SUCCESS and ind.message
 
@@ -141,7 +143,7 @@ def test_a_warm_start_that_leaves_newtons_basin_fails_on_a_capped_mesh_and_says_
     options = IndirectOptions(compile=False)
     near = solve_indirect(spec.with_payload(1.5), options)
     assert near.success
-    far = solve_indirect(spec.with_payload(3.5), options, guess=near)
+    far = solve_indirect(spec.with_payload(3.5), options, guess=near, raise_on_failure=False)
     assert far.status is SolveStatus.NOT_CONVERGED
     assert "maximum number of mesh nodes" in far.message
     assert far.mesh_intervals + 1 <= NODE_GROWTH * (near.mesh_intervals + 1)

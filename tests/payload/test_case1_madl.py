@@ -11,8 +11,8 @@ import pytest
 
 from madl.ocp.direct import DirectOptions
 from madl.ocp.indirect import IndirectOptions
-from madl.payload import default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
-from madl.payload.search import RATIO_TOLERANCE
+from madl.payload import WARM_START_IPOPT, PayloadStatus, default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
+from madl.payload.result import RATIO_TOLERANCE
 from tests.ocp.problems import paper_spec
 
 E = 0.1  # the paper's accuracy
@@ -20,9 +20,9 @@ E = 0.1  # the paper's accuracy
 
 def _check_case1(link_model: str, modes: int, direct: DirectOptions):
     spec = paper_spec(link_model, modes=modes, payload=0.5)
-    touch = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions()), e=E,
+    touch = search_bisection(touch_evaluator(spec, IndirectOptions()), e=E,
                              max_jump=default_max_jump(spec.model))
-    assert touch.success and touch.notes["limited_by"] == "bound", touch.message
+    assert touch.success and touch.status is PayloadStatus.BOUND, touch.message
     t = touch.trajectory
     # at the maximum: inside every envelope, touching one of them, and the replay reaches the goal
     assert 1.0 - 0.05 <= t.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
@@ -48,6 +48,4 @@ def test_case1_rigid_touch_is_below_feasible_and_both_trajectories_hold():
 @pytest.mark.slow
 @pytest.mark.parametrize("link_model", ["linear", "nonlinear"])
 def test_case1_flexible_touch_is_below_feasible(link_model):
-    warm = (("mu_init", 1e-4), ("warm_start_init_point", "yes"), ("warm_start_bound_push", 1e-6),
-            ("warm_start_mult_bound_push", 1e-6))
-    _check_case1(link_model, 1, DirectOptions(ipopt=warm, phase_per_interval=0.2))
+    _check_case1(link_model, 1, DirectOptions(ipopt=WARM_START_IPOPT, phase_per_interval=0.2))

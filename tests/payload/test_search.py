@@ -15,8 +15,9 @@ import pytest
 
 from madl.ocp.direct import DirectOptions
 from madl.ocp.indirect import IndirectOptions, solve_indirect
-from madl.payload import (Attempt, max_feasible_payload, search_bisection, search_two_stage,
-                          touch_evaluator)
+from madl.ocp.result import SolveStatus
+from madl.payload import (Attempt, PayloadStatus, SeedRoute, max_feasible_payload, search_bisection,
+                          search_two_stage, touch_evaluator)
 from tests.ocp.problems import link_spec, paper_spec
 
 E = 0.01
@@ -41,7 +42,7 @@ def _affine_evaluator(spec, traj):
 
     a = torques(0.0)
     b = torques(1.0) - a
-    omega = x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+    omega = x[L.x_actuated_speeds]
     c = spec.bounds.slope[:, None] * omega
     K1 = spec.bounds.stall_torque[:, None]
     # exact touch: smallest m >= 0 with |a + m b + c| = K1 somewhere
@@ -52,7 +53,7 @@ def _affine_evaluator(spec, traj):
     def evaluate(m, near):
         r = np.abs(a + m * b + c) / K1
         i, k = np.unravel_index(int(np.argmax(r)), r.shape)
-        return Attempt(payload_kg=m, max_torque_ratio=float(r[i, k]), converged=True,
+        return Attempt(payload_kg=m, status=SolveStatus.SUCCESS, route=SeedRoute.WARM, max_torque_ratio=float(r[i, k]),
                        binding_actuator=L.u_names[i], binding_time_s=float(t[k]))
 
     return evaluate, exact
@@ -109,7 +110,7 @@ def test_bisection_needs_at_most_a_third_of_the_two_stage_solves(affine_case):
 def test_touch_on_a_rigid_link_matches_its_closed_form_and_is_below_feasible():
     """Rigid link, Θ = 1 rad in 1 s: τ(0) = 6(J0 + m)Θ/T² at ω = 0 binds first, so m* = K1/6 − J0 = 20/6 − 1."""
     spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0)
-    evaluate = touch_evaluator(spec, "indirect", IndirectOptions(compile=False))
+    evaluate = touch_evaluator(spec, IndirectOptions(compile=False))
     touch = search_bisection(evaluate, m_min=0.5, step=1.0, e=E)
     assert touch.success and abs(touch.payload_max_kg - (20 / 6 - 1)) <= E
     traj = touch.trajectory
@@ -128,7 +129,7 @@ def test_maximum_payload_grows_with_time_and_stall_torque(change):
     out = []
     for kw in (base, {**base, **change}):
         spec = link_spec(**kw)
-        touch = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions(compile=False)), e=E)
+        touch = search_bisection(touch_evaluator(spec, IndirectOptions(compile=False)), e=E)
         feas = max_feasible_payload(spec, DirectOptions(intervals=60, compile=False, replay=False))
         out.append((touch.payload_max_kg, feas.payload_max_kg))
     assert out[1][0] > out[0][0] and out[1][1] > out[0][1], out
@@ -140,13 +141,15 @@ def test_a_search_stopped_by_a_failed_solve_says_so(affine_case):
     def flaky(m, near):  # the solver fails above half the touch payload
         a = evaluate(m, near)
         if m > exact / 2:
-            return Attempt(payload_kg=m, max_torque_ratio=float("inf"), converged=False, status="not_converged")
+            return Attempt(payload_kg=m, status=SolveStatus.NOT_CONVERGED, route=SeedRoute.WARM,
+                           max_torque_ratio=float("inf"))
         return a
 
     res = search_bisection(flaky, m_min=0.5, step=1.0, e=E)
     assert res.payload_max_kg <= exact / 2
-    assert res.summary()["limited_by"] == "failed_solve"
-    assert "not by a bound" in res.message
+    assert res.status is PayloadStatus.FAILED_SOLVE and not res.success
+    assert res.summary()["status"] == "failed_solve"
+    assert "only a lower bound" in res.message
 
 
 def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():

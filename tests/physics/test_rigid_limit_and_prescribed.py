@@ -10,7 +10,7 @@ from madl.config.schema import LinkModel
 from madl.model.model import build_model
 from madl.sim.motion import task_reference_motion
 from madl.sim.prescribed import PrescribedMotion, simulate_prescribed
-from madl.sim.simulate import Integrator, TorqueTable, simulate
+from madl.sim.simulate import TorqueTable, simulate
 from tests.conftest import paper_dict
 
 

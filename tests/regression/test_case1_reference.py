@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from madl.ocp.indirect import IndirectOptions, solve_indirect
-from madl.payload import default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
+from madl.payload import PayloadStatus, default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
 from tests.ocp.problems import paper_spec
 from tests.regression import reference as ref
 
@@ -64,9 +64,9 @@ def test_rigid_costs_and_ratios_along_the_payload():
 @pytest.mark.parametrize("e", [0.1, 0.01])
 def test_rigid_touch_madl_lies_in_the_stored_bracket(e):
     spec = _frozen_spec("rigid", 0)
-    res = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions()), e=e)
+    res = search_bisection(touch_evaluator(spec, IndirectOptions()), e=e)
     lo, hi = ref.RIGID_TOUCH_BRACKET_KG
-    assert res.success and res.notes["limited_by"] == "bound", res.message
+    assert res.success and res.status is PayloadStatus.BOUND, res.message
     assert lo - e <= res.payload_max_kg <= hi
     assert res.trajectory.binding_actuator == "tau_r"
 
@@ -82,9 +82,9 @@ def test_rigid_feasible_madl_from_the_unbounded_seed():
 @pytest.mark.slow
 def test_nonlinear_one_mode_touch_madl():
     spec = _frozen_spec("nonlinear", 1)
-    res = search_bisection(touch_evaluator(spec, "indirect", IndirectOptions()), e=0.1,
+    res = search_bisection(touch_evaluator(spec, IndirectOptions()), e=0.1,
                            max_jump=default_max_jump(spec.model))
-    assert res.success and res.notes["limited_by"] == "bound", res.message
+    assert res.success and res.status is PayloadStatus.BOUND, res.message
     # the stored 6.68 kg was an allowed payload with a not-allowed one <= 0.1 kg above it
     assert ref.NONLINEAR_1_MODE_TOUCH_KG - 0.1 <= res.payload_max_kg <= ref.NONLINEAR_1_MODE_TOUCH_KG + 0.1
     assert res.trajectory.binding_actuator == "tau_2"

@@ -1,58 +1,84 @@
-"""Shared pieces of the command line: consoles, option help, parsing, figure and table writers."""
+"""Shared pieces of the command line: consoles, typed options, parsing, messages and tables.
+
+Every choice is an Enum, so ``--help`` lists the allowed values and a bad
+value is a usage error (exit 2) before anything runs. Every command that
+builds a model takes the same model options (``--link-model``, ``--modes``).
+User text (paths, config values) is printed literally, never as Rich markup.
+"""
 
 from __future__ import annotations
 
+import enum
+import sys
 from pathlib import Path
-from typing import Optional
+from typing import Annotated, Optional
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from madl.config.load import load_config
-from madl.config.schema import LinkModel
+from madl.config.schema import AvoidMethod, LinkModel
 from madl.errors import MadlError
+from madl.io.folders import FIGURE_FORMATS
 
-__all__ = ["out", "err", "LINK_MODEL_HELP", "FIGURE_FORMATS", "FIGURE_FORMAT_HELP", "METHOD_HELP", "AVOID_HELP",
-           "parse_link_model", "fail", "build_from_config", "with_modes", "parse_link_models", "figure_formats",
-           "write_figure", "write_attempts", "save_figures", "scan_figure", "drawn_obstacles", "apply_avoid",
-           "solver_options", "solve_spec", "trajectory_table", "folder_config"]
+__all__ = ["out", "err", "say", "say_error", "fail", "LinkModelOption", "ModesOption", "FigureFormatOption",
+           "JsonOption", "CompileOption", "AvoidChoice", "TouchSearch", "load_model", "with_modes", "figure_formats",
+           "parse_link_models", "apply_avoid", "trajectory_table", "folder_config"]
 
-out = Console()
-err = Console(stderr=True)
-
-LINK_MODEL_HELP = "override the config's link model: rigid, linear or nonlinear"
-FIGURE_FORMATS = ("png", "svg", "pdf")
-FIGURE_FORMAT_HELP = "figure file formats, comma-separated: png, svg, pdf (e.g. png,pdf for a paper)"
-METHOD_HELP = "indirect (Pontryagin + solve_bvp, the paper's method) or direct (Hermite–Simpson + IPOPT)"
-AVOID_HELP = ("obstacles: potential (cost term, eq. 3.11), constraint (hard clearance, direct solver) or none "
-              "(ignore them); default: the config's task.avoidance")
+# Not a terminal (a pipe, a file, a test runner): Rich would wrap tables at 80 columns and cut headers
+# to "feasi…"; a wide fixed width keeps every column readable.
+_WIDTH = None if sys.stdout.isatty() else 200
+out = Console(width=_WIDTH, highlight=False)
+err = Console(stderr=True, width=None if sys.stderr.isatty() else 200, highlight=False)
 
 
-def parse_link_model(value: Optional[str]) -> Optional[LinkModel]:
-    if value is None:
-        return None
-    try:
-        return LinkModel(value)
-    except ValueError:
-        raise typer.BadParameter(f"{value!r}: must be rigid, linear or nonlinear", param_hint="--link-model")
+class AvoidChoice(enum.Enum):
+    """``--avoid``: the config's obstacles by a potential, by hard constraints, or ignored."""
+
+    POTENTIAL = "potential"
+    CONSTRAINT = "constraint"
+    NONE = "none"
+
+
+class TouchSearch(enum.Enum):
+    """``--search`` of the touch criterion."""
+
+    TWO_STAGE = "two-stage"
+    BISECTION = "bisection"
+
+
+LinkModelOption = Annotated[Optional[LinkModel], typer.Option(
+    "--link-model", case_sensitive=False, help="override the config's link model")]
+ModesOption = Annotated[Optional[int], typer.Option(
+    "--modes", min=0, max=10, help="override the assumed modes per link (e.g. 1 for a quick study)")]
+FigureFormatOption = Annotated[str, typer.Option(
+    "--figure-format", help="figure file formats, comma-separated: png, svg, pdf (e.g. png,pdf for a paper)")]
+JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object on stdout")]
+CompileOption = Annotated[bool, typer.Option(
+    "--compile/--no-compile", help="compile the CasADi functions with gcc (cached in $MADL_CACHE_DIR)")]
+
+
+def say(text: str) -> None:
+    """One line of plain text on stdout (printed literally)."""
+    out.print(Text(str(text)))
+
+
+def say_error(text: str) -> None:
+    """``error: <text>`` on stderr, the text printed literally (it may hold paths or values with brackets)."""
+    err.print(Text.assemble(("error: ", "bold red"), str(text)))
 
 
 def fail(exc: MadlError) -> None:
-    for line in str(exc).splitlines():
-        err.print(f"[bold red]error:[/] {line}", highlight=False, markup=True)
+    """Print a madl error (one line per problem) and exit 1."""
+    for line in str(exc).splitlines() or [type(exc).__name__]:
+        say_error(line)
     raise typer.Exit(code=1)
 
 
-def build_from_config(config: str, link_model: Optional[str]):
-    from madl.model.model import build_model
-
-    cfg = load_config(config)
-    return build_model(cfg, parse_link_model(link_model))
-
-
 def with_modes(cfg, modes: Optional[int]):
+    """``cfg`` with every link's assumed modes replaced by ``modes`` (unchanged when None)."""
     if modes is None:
         return cfg
     from madl.config.load import config_to_dict, parse_config
@@ -63,19 +89,28 @@ def with_modes(cfg, modes: Optional[int]):
     return parse_config(data)
 
 
-def parse_link_models(text: str) -> list[LinkModel]:
+def load_model(config: str, link_model: Optional[LinkModel] = None, modes: Optional[int] = None):
+    """The config (with --modes applied) and its model (with --link-model applied)."""
+    from madl.model.model import build_model
+
+    cfg = with_modes(load_config(config), modes)
+    return cfg, build_model(cfg, link_model)
+
+
+def parse_link_models(text: str, option: str = "--link-models") -> list[LinkModel]:
+    """'rigid,nonlinear' -> [LinkModel.RIGID, LinkModel.NONLINEAR]; a usage error otherwise."""
     models = []
     for part in text.split(","):
         part = part.strip()
         try:
             models.append(LinkModel(part))
         except ValueError:
-            raise typer.BadParameter(f"{part!r}: must be rigid, linear or nonlinear", param_hint="--link-models")
+            raise typer.BadParameter(f"{part!r}: must be rigid, linear or nonlinear", param_hint=option) from None
     return models
 
 
 def figure_formats(text: str) -> tuple[str, ...]:
-    """'png,pdf' -> ('png', 'pdf'); a clear usage error otherwise."""
+    """'png,pdf' -> ('png', 'pdf'); a usage error otherwise."""
     formats = tuple(dict.fromkeys(part.strip().lower() for part in text.split(",") if part.strip()))
     bad = [f for f in formats if f not in FIGURE_FORMATS]
     if bad or not formats:
@@ -84,139 +119,48 @@ def figure_formats(text: str) -> tuple[str, ...]:
     return formats
 
 
-def write_figure(fig, out_dir: Path, stem: str, formats=("png",)) -> list[str]:
-    """Save ``fig`` as ``out_dir/stem.<format>`` for each format, close it; the file names."""
-    import matplotlib.pyplot as plt
-
-    names = []
-    for fmt in formats:
-        fig.savefig(out_dir / f"{stem}.{fmt}", dpi=120 if fmt == "png" else None)
-        names.append(f"{stem}.{fmt}")
-    plt.close(fig)
-    return names
-
-
-def write_attempts(path: Path, attempts) -> str:
-    """Every payload a search tried, one row each, as ``path`` (CSV, SI units in the header)."""
-    from madl.io.timeseries import write_timeseries
-
-    rows = list(attempts)
-
-    def opt(values):
-        return np.array([np.nan if v is None else v for v in values], dtype=float)
-
-    write_timeseries(path, [
-        ("payload", "kg", np.array([a.payload_kg for a in rows])),
-        ("max_torque_ratio", "", np.array([min(a.max_torque_ratio, 1e300) for a in rows])),
-        ("converged", "", np.array([float(a.converged) for a in rows])),
-        ("allowed", "", np.array([float(a.allowed) for a in rows])),
-        ("cost", "", np.array([a.cost for a in rows])),
-        ("binding_time", "s", opt(a.binding_time_s for a in rows)),
-        ("solves", "", np.array([float(a.n_solves) for a in rows])),
-        ("solve_time", "s", np.array([a.solve_time_s for a in rows])),
-    ])
-    return path.name
-
-
-def save_figures(model, traj, out_dir: Path, title: str, obstacles=(), formats=("png",)) -> list[str]:
-    from madl.plots.trajectory import trajectory_figures
-
-    names = []
-    for stem, fig in trajectory_figures(model, traj, title=title, obstacles=obstacles).items():
-        names += write_figure(fig, out_dir, stem, formats)
-    return names
-
-
-def scan_figure(attempts, out_dir: Path, formats=("png",)) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    pts = sorted((a.payload_kg, a.max_torque_ratio) for a in attempts if np.isfinite(a.max_torque_ratio))
-    if pts:
-        ax.plot(*zip(*pts), "o-", color="tab:blue", label="largest torque ratio")
-    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="envelope")
-    ax.set_xlabel("payload m_p [kg]")
-    ax.set_ylabel("max |u + K2·ω| / K1")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return write_figure(fig, out_dir, "payload_scan", formats)
-
-
-def drawn_obstacles(spec) -> list:
-    """Obstacles to draw: the config's, also when --avoid none ignores them in the solve."""
-    cfg = spec.model.config
-    if cfg is not None and cfg.obstacles:
-        return [(tuple(o.centre), o.radius) for o in cfg.obstacles]
-    return [] if spec.avoidance is None else [(o.centre, o.radius) for o in spec.avoidance.obstacles]
-
-
-def apply_avoid(spec, avoid: Optional[str]):
-    """The spec with the --avoid choice applied."""
+def apply_avoid(spec, avoid: Optional[AvoidChoice]):
+    """The spec with the --avoid choice applied (None: the config's own avoidance)."""
     import dataclasses
-
-    from madl.ocp.avoidance import AvoidMethod
 
     if avoid is None:
         return spec
-    if avoid not in ("potential", "constraint", "none"):
-        raise typer.BadParameter(f"{avoid!r}: must be potential, constraint or none", param_hint="--avoid")
-    if avoid == "none":
+    if avoid is AvoidChoice.NONE:
         return spec.with_avoidance(None)
     if spec.avoidance is None:
-        raise typer.BadParameter(f"{avoid!r}: the config has no [[obstacles]]", param_hint="--avoid")
-    return spec.with_avoidance(dataclasses.replace(spec.avoidance, method=AvoidMethod(avoid)))
-
-
-def solver_options(method: str, intervals: Optional[int], compile_: bool):
-    from madl.ocp.direct import DirectOptions
-    from madl.ocp.indirect import IndirectOptions
-
-    if method == "indirect":
-        return IndirectOptions(intervals=intervals, compile=compile_)
-    if method == "direct":
-        return DirectOptions(intervals=intervals, compile=compile_)
-    raise typer.BadParameter(f"{method!r}: must be indirect or direct", param_hint="--method")
-
-
-def solve_spec(spec, method: str, options, guess=None, status=None):
-    from madl.ocp.direct import solve_direct
-    from madl.ocp.indirect import solve_indirect
-
-    def progress(text: str) -> None:
-        if status is not None:
-            status.update(f"{method}: {text} …")
-
-    return (solve_indirect if method == "indirect" else solve_direct)(spec, options, guess=guess, progress=progress)
+        raise typer.BadParameter(f"{avoid.value!r}: the config has no [[obstacles]]", param_hint="--avoid")
+    return spec.with_avoidance(dataclasses.replace(spec.avoidance, method=AvoidMethod(avoid.value)))
 
 
 def trajectory_table(summary: dict, title: str) -> Table:
+    def num(value, spec):
+        return "—" if value is None else format(value, spec)
+
     table = Table("quantity", "value", title=title)
     rows = [
         ("status", summary["status"]),
         ("method", f"{summary['method']} ({summary['scheme']})"),
         ("link model", summary["link_model"]),
-        ("payload", f"{summary['payload_kg']:g} kg"),
-        ("cost J", f"{summary['cost']:.6g}"),
-        ("terminal residual", f"{summary['terminal_residual']:.3g}"),
+        ("payload", f"{summary['payload_kg']:g} kg"
+         + ("" if summary.get("basis_payload_kg") is None else f" (modes built for {summary['basis_payload_kg']:g} kg)")),
+        ("cost J", num(summary["cost"], ".6g")),
+        ("terminal residual", num(summary["terminal_residual"], ".3g")),
         ("replay h (≤ ε)", "—" if summary["replay_h"] is None else f"{summary['replay_h']:.3g} (ε = {summary['epsilon']:g})"),
         ("max torque ratio", "—" if summary["max_torque_ratio"] is None else
          f"{summary['max_torque_ratio']:.4f} ({summary['binding_actuator']} at {summary['binding_time_s']:.3f} s)"),
         ("bounds imposed", str(summary["bounds_imposed"])),
-        ("mesh", f"{summary['mesh_intervals']} intervals (ω_max = {summary['omega_max_rad_s']:.4g} rad/s)"),
+        ("mesh", f"{summary['mesh_intervals']} intervals (ω_max = {num(summary['omega_max_rad_s'], '.4g')} rad/s)"),
         ("solve time", f"{summary['solve_time_s']:.3g} s"),
     ]
     for key, value in rows:
-        table.add_row(key, value)
+        table.add_row(key, Text(str(value)))
     return table
 
 
 def folder_config(folder: Path, config: Optional[str], modes: Optional[int]):
     """The config given, else the one saved in the folder; with --modes applied."""
     from madl.errors import InputError
-    from madl.ocp.solution import saved_config
+    from madl.io.trajectory import saved_config
 
     if config is not None:
         return with_modes(load_config(config), modes)

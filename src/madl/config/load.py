@@ -18,7 +18,8 @@ from pydantic import BaseModel, ValidationError
 from madl.config.schema import RobotConfig
 from madl.errors import ConfigError
 
-__all__ = ["load_config", "parse_config", "list_examples", "example_path", "config_to_dict", "format_validation_error"]
+__all__ = ["load_config", "parse_config", "list_examples", "example_path", "config_to_dict", "config_as_solved",
+           "format_validation_error"]
 
 _EXAMPLES_PACKAGE = "madl.examples"
 
@@ -101,6 +102,22 @@ def parse_config(data: dict[str, Any]) -> RobotConfig:
 def config_to_dict(config: RobotConfig) -> dict[str, Any]:
     """A JSON-ready mapping that :func:`parse_config` turns back into ``config``."""
     return config.model_dump(mode="json", exclude_none=True)
+
+
+def config_as_solved(config: RobotConfig, payload_mass: float, payload_inertia: float | None = None) -> dict[str, Any]:
+    """``config`` as a mapping with the payload replaced by the one solved for.
+
+    A result folder stores this, so that re-solving its config reproduces its
+    trajectory (the clamped-mass basis, unless frozen by ``arm.basis_payload``,
+    follows the payload too).
+    """
+    data = config_to_dict(config)
+    payload = dict(data.get("payload", {}))
+    payload["mass"] = float(payload_mass)
+    if payload_inertia is not None:
+        payload["inertia"] = float(payload_inertia)
+    data["payload"] = payload
+    return data
 
 
 def _path_string(loc: tuple) -> str:

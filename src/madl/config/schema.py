@@ -18,6 +18,10 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 __all__ = [
     "LinkModel",
+    "ModeBasisKind",
+    "AvoidMethod",
+    "PotentialKind",
+    "BaseShape",
     "ElbowBranch",
     "StrictModel",
     "BaseConfig",
@@ -33,7 +37,6 @@ __all__ = [
     "CostConfig",
     "TaskConfig",
     "RobotConfig",
-    "unit_of",
 ]
 
 
@@ -43,6 +46,32 @@ class LinkModel(enum.Enum):
     RIGID = "rigid"
     LINEAR = "linear"
     NONLINEAR = "nonlinear"
+
+
+class ModeBasisKind(enum.Enum):
+    """Boundary condition at the tip used to generate a link's assumed modes."""
+
+    CLAMPED_FREE = "clamped_free"
+    CLAMPED_MASS = "clamped_mass"  # clamped at the joint, carrying everything outboard as a tip mass
+
+
+class AvoidMethod(enum.Enum):
+    """How the solvers keep clear of the obstacles (seed paper, section 3.2)."""
+
+    POTENTIAL = "potential"  # a repulsive potential in the running cost (eq. 3.11), both solvers
+    CONSTRAINT = "constraint"  # clearance >= margin at every collocation point (direct solver)
+
+
+class PotentialKind(enum.Enum):
+    SMOOTH = "smooth"  # ½ηρ0(1/ρ − 1/ρ0)³: C² at ρ0
+    KHATIB = "khatib"  # ½η(1/ρ − 1/ρ0)²: eq. 3.11, C¹ at ρ0
+
+
+class BaseShape(enum.Enum):
+    """What of the base must keep clear of the obstacles."""
+
+    FOOTPRINT = "footprint"  # its rectangle
+    CENTRE = "centre"  # its centre point only (eq. 3.9 as printed)
 
 
 class ElbowBranch(enum.Enum):
@@ -154,17 +183,15 @@ class ArmConfig(StrictModel):
     """Planar serial arm of N >= 1 links."""
 
     links: list[LinkConfig] = Field(min_length=1, max_length=6)
-    mode_basis: str = Field(
-        "clamped_mass",
+    mode_basis: ModeBasisKind = Field(
+        ModeBasisKind.CLAMPED_MASS,
         description="clamped_free, or clamped_mass: clamped at the joint carrying everything outboard",
     )
-
-    @field_validator("mode_basis")
-    @classmethod
-    def _known_basis(cls, value: str) -> str:
-        if value not in ("clamped_free", "clamped_mass"):
-            raise ValueError(f"mode_basis = {value!r}: must be 'clamped_free' or 'clamped_mass'")
-        return value
+    basis_payload: float | None = _q(
+        "kg", None, ge=0, allow_inf_nan=False,
+        description=("clamped-mass basis only: build the modes for this payload and keep them whatever payload is "
+                     "solved; omitted (the default): the modes follow the payload being solved"),
+    )
 
 
 class PayloadConfig(StrictModel):
@@ -323,15 +350,15 @@ class AvoidanceConfig(StrictModel):
     shows how case 3 depends on them).
     """
 
-    method: str = Field("potential", pattern="^(potential|constraint)$",
-                        description="potential: cost term (eq. 3.11), both solvers; constraint: clearance >= margin (direct)")
+    method: AvoidMethod = Field(AvoidMethod.POTENTIAL,
+                                description="potential: cost term (eq. 3.11), both solvers; constraint: clearance >= margin (direct)")
     eta: float = _q("N²·m⁴", 1.0, gt=0, description="weight of the repulsive potential")
     rho0: float = _q("m", 0.2, gt=0, description="influence distance of the potential")
-    potential: str = Field("smooth", pattern="^(smooth|khatib)$",
-                           description="smooth: ½ηρ0(1/ρ − 1/ρ0)³ (C²); khatib: ½η(1/ρ − 1/ρ0)² (eq. 3.11, C¹)")
+    potential: PotentialKind = Field(PotentialKind.SMOOTH,
+                                     description="smooth: ½ηρ0(1/ρ − 1/ρ0)³ (C²); khatib: ½η(1/ρ − 1/ρ0)² (eq. 3.11, C¹)")
     margin: float = _q("m", 0.0, ge=0, description="smallest clearance of the hard constraints")
-    base: str = Field("footprint", pattern="^(footprint|centre)$",
-                      description="footprint: the base rectangle; centre: its centre point only (eq. 3.9 as printed)")
+    base: BaseShape = Field(BaseShape.FOOTPRINT,
+                            description="footprint: the base rectangle; centre: its centre point only (eq. 3.9 as printed)")
     link_half_width: float = _q("m", 0.0, ge=0, description="half-width of the links")
     payload_radius: float = _q("m", 0.0, ge=0, description="radius of the payload disc at the tip")
 
@@ -404,11 +431,3 @@ class RobotConfig(StrictModel):
                 if not self.base.fixed and point.base is None and not point.free:
                     raise ValueError(f"task.{which}.base: required for a mobile base (x, y, phi_deg)")
         return self
-
-
-def unit_of(model: type[BaseModel], name: str) -> str:
-    """The unit declared for field ``name`` of ``model`` ('' when none)."""
-    info = model.model_fields.get(name)
-    if info is None or not isinstance(info.json_schema_extra, dict):
-        return ""
-    return str(info.json_schema_extra.get("unit", ""))

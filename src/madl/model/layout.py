@@ -62,10 +62,6 @@ class StateLayout:
 
     # slices of q -------------------------------------------------------
     @property
-    def q_base(self) -> slice:
-        return slice(0, self.n_base)
-
-    @property
     def q_wheels(self) -> slice:
         return slice(self.n_base, self.n_base + self.n_wheels)
 
@@ -91,16 +87,18 @@ class StateLayout:
         return slice(0, self.nu)
 
     @property
-    def v_wheels(self) -> slice:
-        return slice(0, self.n_wheels)
-
-    @property
     def v_joints(self) -> slice:
         return slice(self.n_wheels, self.n_wheels + self.n_links)
 
     @property
     def v_flex(self) -> slice:
         return slice(self.nu, self.nv)
+
+    # slices of x -------------------------------------------------------
+    @property
+    def x_actuated_speeds(self) -> slice:
+        """omega, each actuator's own speed (wheel and joint rates) within x, in the order of u (eq. 3.6)."""
+        return slice(self.nq + self.v_actuated.start, self.nq + self.v_actuated.stop)
 
     # names -------------------------------------------------------------
     @property

@@ -84,6 +84,17 @@ class Model:
             p[1] = payload_inertia
         return p
 
+    def basis(self, link: int):
+        """The assumed-mode basis of link ``link`` (0-based) at the configured payload."""
+        return self.params.links[link].basis
+
+    def basis_payload_kg(self, payload_mass: float | None = None) -> float | None:
+        """The payload [kg] the clamped-mass modes are built for when ``payload_mass`` is solved
+        (None: no flexible modes, or a clamped-free basis that does not depend on it)."""
+        if self.layout.n_flex == 0 or all(link.basis.kind.value != "clamped_mass" for link in self.params.links):
+            return None
+        return float(self.params.payload_mass)
+
     def _eval(self, fn: ca.Function, args: list[tuple[str, object, int]], p: np.ndarray | None) -> list[np.ndarray]:
         cols = []
         single = True
@@ -134,14 +145,14 @@ class Model:
         (nx,) or (nx, N)
         """
         p = self.default_payload if p is None else p
-        L = self.layout
-        return self._eval(self.functions.f, [("x", x, L.nx), ("u", u, L.nu)], p)[0]
+        lay = self.layout
+        return self._eval(self.functions.f, [("x", x, lay.nx), ("u", u, lay.nu)], p)[0]
 
     def jac_f(self, x, u, p=None) -> tuple[np.ndarray, np.ndarray]:
         """∂f/∂x (nx, nx) and ∂f/∂u (nx, nu) at one point."""
         p = self.default_payload if p is None else p
-        L = self.layout
-        dfdx, dfdu = self._eval(self.functions.jac_f, [("x", x, L.nx), ("u", u, L.nu)], p)
+        lay = self.layout
+        dfdx, dfdu = self._eval(self.functions.jac_f, [("x", x, lay.nx), ("u", u, lay.nu)], p)
         return dfdx, dfdu
 
     def mass_matrix(self, q, p=None) -> np.ndarray:
@@ -180,8 +191,8 @@ class Model:
             self._maps["constraint_rate"] = ca.Function(
                 "constraint_rate", [qs_, qd_], [ca.mtimes(self.functions.A(qs_), qd_)]
             )
-        L = self.layout
-        return self._eval(self._maps["constraint_rate"], [("q", q, L.nq), ("qdot", qdot, L.nq)], None)[0]
+        lay = self.layout
+        return self._eval(self._maps["constraint_rate"], [("q", q, lay.nq), ("qdot", qdot, lay.nq)], None)[0]
 
     def body_points(self, q) -> np.ndarray:
         """World positions of the labelled body points [m], shape (2, n_points) or (2, n_points, N)."""
@@ -227,16 +238,6 @@ class Model:
     def tip(self, q) -> np.ndarray:
         """End-effector position [m], shape (2,) or (2, N)."""
         return self._eval(self.functions.tip, [("q", q, self.layout.nq)], None)[0]
-
-    def actuator_speeds(self, x) -> np.ndarray:
-        """omega of each actuator (wheel and joint rates) [rad/s], shape (nu,) or (nu, N)."""
-        xs, single = _as_columns("x", x, self.layout.nx)
-        w = xs[self.layout.nq + self.layout.v_actuated.start : self.layout.nq + self.layout.v_actuated.stop]
-        return w[:, 0] if single else w
-
-    def mode_frequencies(self) -> list[np.ndarray]:
-        """Natural frequencies [rad/s] of each link's assumed modes (its generating problem)."""
-        return [link.basis.frequencies.copy() for link in self.params.links]
 
 
 def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None = None) -> Model:

@@ -34,13 +34,13 @@ overflow-free form cosh z − s·sinh z = ((1 − s)·e^z + (1 + s)·e^-z)/2 wit
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from scipy.optimize import brentq
 
+from madl.config.schema import ModeBasisKind
 from madl.errors import ConfigError
 
 __all__ = [
@@ -53,13 +53,6 @@ __all__ = [
 ]
 
 _N_QUAD = 96  # Gauss–Legendre points on [0, L]; exact to round-off for modes <= 10
-
-
-class ModeBasisKind(enum.Enum):
-    """Boundary condition at the tip used to generate a link's assumed modes."""
-
-    CLAMPED_FREE = "clamped_free"
-    CLAMPED_MASS = "clamped_mass"
 
 
 def frequency_function(lam: np.ndarray | float, mu: float = 0.0, j: float = 0.0) -> np.ndarray:

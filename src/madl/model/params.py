@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from madl.config.schema import LinkModel, RobotConfig
-from madl.model.modes import ModeBasis, ModeBasisKind, build_mode_basis
+from madl.model.modes import ModeBasis, build_mode_basis
 
 __all__ = ["BaseParams", "LinkParams", "RobotParams", "build_params", "outboard_tip_load"]
 
@@ -88,6 +88,11 @@ class RobotParams:
     slope: np.ndarray | None
 
     @property
+    def basis_follows_payload(self) -> bool:
+        """Whether the clamped-mass modes are rebuilt for the payload solved (False: built once, for the config's)."""
+        return False
+
+    @property
     def n_links(self) -> int:
         """Number of links N."""
         return len(self.links)
@@ -156,7 +161,7 @@ def build_params(config: RobotConfig, link_model: LinkModel | None = None) -> Ro
             length=b.length,
             width=b.width,
         )
-    kind = ModeBasisKind(config.arm.mode_basis)
+    kind = config.arm.mode_basis
     raw = [(lk.length, lk.mass, lk.hub_mass, lk.hub_inertia) for lk in config.arm.links]
     links = []
     for i, lk in enumerate(config.arm.links):

@@ -84,21 +84,21 @@ def two_link_ik(
 
 def point_state(model: Model, point: TaskPointConfig, which: str) -> TaskState:
     """Rest state of one task point (``which`` is 'start' or 'goal', for messages)."""
-    L = model.layout
-    q = np.zeros(L.nq)
-    if not L.fixed_base:
+    lay = model.layout
+    q = np.zeros(lay.nq)
+    if not lay.fixed_base:
         pose = point.base
         q[0], q[1], q[2] = pose.x, pose.y, pose.heading
         if point.wheels is not None:
-            q[L.q_wheels] = point.wheels
+            q[lay.q_wheels] = point.wheels
         root, heading = (pose.x, pose.y), pose.heading
     else:
         root, heading = (0.0, 0.0), 0.0
     if point.joints is not None:
-        q[L.q_joints] = point.joints
+        q[lay.q_joints] = point.joints
     else:
         lengths = tuple(link.length for link in model.params.links)
-        q[L.q_joints] = two_link_ik(
+        q[lay.q_joints] = two_link_ik(
             tuple(point.end_effector), root, heading, lengths, point.elbow, f"task.{which}.end_effector"
         )
     return TaskState(q=q, wheels_given=point.wheels is not None)

@@ -32,12 +32,12 @@ grid (:func:`clearance_report`); a collision makes it fail.
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from madl.config.schema import AvoidMethod, BaseShape, PotentialKind
 from madl.errors import InputError
 from madl.model.dynamics import SAMPLES_PER_LINK
 from madl.ocp.obstacles import (Obstacle, clearance_point, clearance_rectangle, khatib_potential,
@@ -48,16 +48,6 @@ __all__ = ["AvoidMethod", "PotentialKind", "Avoidance", "part_clearances", "clea
 
 
 RHO_MIN_FRACTION = 0.25  # start of the potential's quadratic extension, relative to rho0
-
-
-class AvoidMethod(enum.Enum):
-    POTENTIAL = "potential"
-    CONSTRAINT = "constraint"
-
-
-class PotentialKind(enum.Enum):
-    SMOOTH = "smooth"  # ½ηρ0(1/ρ − 1/ρ0)³: C² at ρ0
-    KHATIB = "khatib"  # ½η(1/ρ − 1/ρ0)²: eq. 3.11, C¹ at ρ0
 
 
 @dataclass(frozen=True)
@@ -113,8 +103,8 @@ class Avoidance:
         obstacles = tuple(Obstacle(tuple(o.centre), o.radius) for o in config.obstacles)
         if a is None:
             return cls(obstacles)
-        return cls(obstacles, AvoidMethod(a.method), a.eta, a.rho0, PotentialKind(a.potential), a.margin,
-                   a.link_half_width, a.payload_radius, a.base == "footprint")
+        return cls(obstacles, a.method, a.eta, a.rho0, a.potential, a.margin, a.link_half_width, a.payload_radius,
+                   a.base is BaseShape.FOOTPRINT)
 
 
 def part_clearances(model, avoidance: Avoidance, q) -> tuple[ca.SX, list[str]]:
@@ -122,20 +112,20 @@ def part_clearances(model, avoidance: Avoidance, q) -> tuple[ca.SX, list[str]]:
 
     Returns an (n, 1) expression and n labels (``base``, ``joint_i``, ``link_i``, ``payload``).
     """
-    L = model.layout
+    lay = model.layout
     idx = {name: k for k, name in enumerate(model.point_labels)}
     pts = model.functions.points(q)
     base = model.params.base
     out, labels = [], []
     for obs in avoidance.obstacles:
-        if not L.fixed_base:
+        if not lay.fixed_base:
             P = pts[:, idx["axle_midpoint"]]
             if avoidance.base_footprint:
                 out.append(clearance_rectangle(P[0], P[1], q[2], base.length, base.width, obs))
             else:
                 out.append(clearance_point(P, obs))
             labels.append("base")
-        for i in range(L.n_links):
+        for i in range(lay.n_links):
             out.append(clearance_point(pts[:, idx[f"joint_{i + 1}"]], obs))
             labels.append(f"joint_{i + 1}")
             first = idx[f"link_{i + 1}_s0"]

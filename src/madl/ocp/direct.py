@@ -41,7 +41,9 @@ from madl.ocp.mesh import highest_frequency, intervals_for
 # below epsilon = 1e-4 (measured, docs/optimal-control.md); 0.5 gets the cost but not the phase
 DIRECT_PHASE_PER_INTERVAL = 0.25
 from madl.ocp.problem import OcpSpec
-from madl.ocp.solution import SolveStatus, Trajectory, finish
+from madl.ocp.method import Method
+from madl.ocp.result import RawSolution, SolveStatus, Trajectory
+from madl.ocp.verdict import finish
 
 __all__ = ["Scheme", "DirectOptions", "solve_direct", "initial_guess"]
 
@@ -120,24 +122,24 @@ def initial_guess(spec: OcpSpec, t: np.ndarray, guess: Trajectory | None = None)
     blend of start and goal (quintic in time; rates of the actuated coordinates
     consistent with it; flexible coordinates and torques zero).
     """
-    L = spec.layout
+    lay = spec.layout
     if guess is not None:
         tg = guess.t * (spec.tf / guess.tf)
         x = np.vstack([np.interp(t, tg, row) for row in guess.x])
         u = np.vstack([np.interp(t, tg, row) for row in guess.u])
-        if x.shape[0] != L.nx:
-            raise ConvergenceError(f"guess has {x.shape[0]} states, this model has {L.nx}")
+        if x.shape[0] != lay.nx:
+            raise ConvergenceError(f"guess has {x.shape[0]} states, this model has {lay.nx}")
         return x, u
     s = t / spec.tf
     sigma = 10 * s**3 - 15 * s**4 + 6 * s**5
     dsigma = (30 * s**2 - 60 * s**3 + 30 * s**4) / spec.tf
     x0, xg = spec.x0, spec.terminal.x_goal
     x = x0[:, None] + (xg - x0)[:, None] * sigma[None, :]
-    x[L.q_flex] = 0.0
-    x[L.nq :] = 0.0
-    qa = slice(L.q_wheels.start, L.q_joints.stop)  # the coordinates matching v's actuated part
-    x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop] = (xg - x0)[qa, None] * dsigma[None, :]
-    return x, np.zeros((L.nu, t.size))
+    x[lay.q_flex] = 0.0
+    x[lay.nq :] = 0.0
+    qa = slice(lay.q_wheels.start, lay.q_joints.stop)  # the coordinates matching v's actuated part
+    x[lay.x_actuated_speeds] = (xg - x0)[qa, None] * dsigma[None, :]
+    return x, np.zeros((lay.nu, t.size))
 
 
 _TRANSCRIPTIONS: dict = {}  # the last two NLPs built, keyed by everything they depend on
@@ -148,14 +150,14 @@ class _Transcription:
 
     def __init__(self, spec: OcpSpec, options: DirectOptions, n: int, payload_range: tuple[float, float] | None = None,
                  effort_weight: float = 0.0):
-        L = spec.layout
+        lay = spec.layout
         self.spec, self.options, self.n = spec, options, n
         hs = options.scheme is Scheme.HERMITE_SIMPSON
         self.t = _points(options.scheme, spec.tf, n)
         m = self.t.size
         h = spec.tf / n
-        X = ca.MX.sym("X", L.nx, m)
-        U = ca.MX.sym("U", L.nu, m)
+        X = ca.MX.sym("X", lay.nx, m)
+        U = ca.MX.sym("U", lay.nu, m)
         p = ca.MX.sym("p", 2)
         self.payload_free = payload_range is not None
         if self.payload_free:  # m_p becomes a decision variable; p[1] (J_p) stays a parameter
@@ -170,7 +172,7 @@ class _Transcription:
             f = compiled_with_derivatives(f)
             self.compile_time_s = time.perf_counter() - start
         F = f.map(m)(X, U, ca.repmat(p_model, 1, m))
-        xs, us = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
+        xs, us = ca.SX.sym("x", lay.nx), ca.SX.sym("u", lay.nu)
         Lfun = ca.Function("L", [xs, us], [spec.running_cost_sx(xs, us)])
         Lall = Lfun.map(m)(X, U)
         if hs:
@@ -182,13 +184,13 @@ class _Transcription:
             weights[2::2] += h / 6
             weights[1::2] += 4 * h / 6
             defects = [ca.vec(d_mid), ca.vec(d_simpson)]
-            self.defect_sizes = [L.nx * n, L.nx * n]
+            self.defect_sizes = [lay.nx * n, lay.nx * n]
         else:
             d = X[:, 1:] - X[:, :-1] - h / 2 * (F[:, 1:] + F[:, :-1])
             weights = np.full(m, h)
             weights[[0, -1]] = h / 2
             defects = [ca.vec(d)]
-            self.defect_sizes = [L.nx * n]
+            self.defect_sizes = [lay.nx * n]
         J = ca.dot(Lall, ca.DM(weights).T)
         if self.payload_free:
             # maximise m_p; a small effort term makes the torques unique (the maximum itself is
@@ -202,14 +204,14 @@ class _Transcription:
         self.bounded = spec.impose_bounds and spec.bounds is not None
         if self.bounded:
             K2 = ca.DM(spec.bounds.slope)
-            omega = X[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop, :]
+            omega = X[lay.x_actuated_speeds, :]
             g.append(ca.vec(U + ca.repmat(K2, 1, m) * omega))
-            groups.append(("motor bounds", L.nu * m))
+            groups.append(("motor bounds", lay.nu * m))
         self.n_clearance = 0
         if spec.avoidance is not None and spec.avoidance.method is AvoidMethod.CONSTRAINT:
             cfun, self.clearance_labels = clearance_function(spec.model, spec.avoidance)
             self.n_clearance = cfun.size1_out(0)
-            g.append(ca.vec(cfun.map(m)(X[: L.nq, :])))  # clearance >= margin at every collocation point
+            g.append(ca.vec(cfun.map(m)(X[: lay.nq, :])))  # clearance >= margin at every collocation point
             groups.append(("clearance", self.n_clearance * m))
         self.groups = groups
         self.weights = weights
@@ -228,7 +230,7 @@ class _Transcription:
         # bounds of w and g
         nw = w.shape[0]
         lbx, ubx = -np.inf * np.ones(nw), np.inf * np.ones(nw)
-        lbx[: L.nx], ubx[: L.nx] = spec.x0, spec.x0  # x at t = 0 fixed
+        lbx[: lay.nx], ubx[: lay.nx] = spec.x0, spec.x0  # x at t = 0 fixed
         if self.payload_free:
             lbx[-1], ubx[-1] = payload_range
         lbg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
@@ -250,7 +252,7 @@ def solve_direct(
     options: DirectOptions | None = None,
     *,
     guess: Trajectory | None = None,
-    raise_on_failure: bool = False,
+    raise_on_failure: bool = True,
     progress: Callable[[str], None] | None = None,
     payload_range: tuple[float, float] | None = None,
     effort_weight: float = 1e-3,
@@ -288,11 +290,11 @@ def solve_direct(
                and options.seed_without_obstacles)
     if seeding:
         (progress or (lambda text: None))("seeding: the same problem without the obstacles")
-        seed = solve_direct(spec.with_avoidance(None), options, progress=progress)
+        seed = solve_direct(spec.with_avoidance(None), options, progress=progress, raise_on_failure=False)
         if seed.status in (SolveStatus.NOT_CONVERGED, SolveStatus.INFEASIBLE):
             seed = None  # nothing to start from: the default start, and the message says so
         guess = seed
-    L = spec.layout
+    lay = spec.layout
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
     if guess is not None and guess.x.shape[0] == spec.layout.nx and np.isfinite(guess.omega_max_path):
         # the arm stiffens as it folds (case 1: 281 -> 365 rad/s): size the mesh for the guess's path too
@@ -325,13 +327,13 @@ def solve_direct(
     w = np.array(sol["x"]).ravel()
     g = np.array(sol["g"]).ravel()
     lam_g = np.array(sol["lam_g"]).ravel()
-    X = w[: L.nx * tr.m].reshape(L.nx, tr.m, order="F")
-    U = w[L.nx * tr.m : (L.nx + L.nu) * tr.m].reshape(L.nu, tr.m, order="F")
+    X = w[: lay.nx * tr.m].reshape(lay.nx, tr.m, order="F")
+    U = w[lay.nx * tr.m : (lay.nx + lay.nu) * tr.m].reshape(lay.nu, tr.m, order="F")
     if tr.payload_free:
         spec = spec.with_payload(float(w[-1]), float(spec.payload[1]))
     nd = sum(tr.defect_sizes)
     # costate estimate from the (last) defect block's multipliers, at interval midpoints
-    lam_blk = -lam_g[nd - tr.defect_sizes[-1] : nd].reshape(L.nx, tr.n, order="F")
+    lam_blk = -lam_g[nd - tr.defect_sizes[-1] : nd].reshape(lay.nx, tr.n, order="F")
     t_mid = (np.arange(tr.n) + 0.5) * spec.tf / tr.n
     lam = np.vstack([np.interp(tr.t, t_mid, row) for row in lam_blk])
     violations = _violations(tr, spec, g)
@@ -350,9 +352,8 @@ def solve_direct(
         wall += seed.solve_time_s
     elif seeding:
         message += "; the solve without the obstacles failed, so it started from the default guess"
-    traj = finish(
-        spec,
-        method="direct",
+    raw = RawSolution(
+        method=Method.DIRECT,
         scheme=options.scheme.value,
         t=tr.t.copy(),
         x=X,
@@ -361,7 +362,7 @@ def solve_direct(
         cost=float(sol["f"]) if not tr.payload_free else (float(sol["f"]) + float(w[-1])) / effort_weight,
         collocation_residual=collocation,
         converged=converged,
-        status_if_failed=failed_status,
+        failure=failed_status,
         message=message,
         iterations=int(stats.get("iter_count", 0)),
         solve_time_s=wall,
@@ -373,11 +374,11 @@ def solve_direct(
             "nlp_variables": int(w.size),
             "nlp_constraints": int(g.size),
             "violations": [{"group": a, "value": b, "where": c} for a, b, c in violations],
+            "quadrature_weights": tr.weights,
         },
-        do_replay=options.replay,
-        compile=options.compile,
         replay_torques=_dense_control(options.scheme, tr.t, U),
     )
+    traj = finish(spec, raw, do_replay=options.replay, compile=options.compile)
     if raise_on_failure and not traj.success:
         raise ConvergenceError(f"direct solve failed: {traj.message}", traj)
     return traj
@@ -401,13 +402,13 @@ def _dense_control(scheme: Scheme, t: np.ndarray, U: np.ndarray, per_interval: i
 def _violations(tr: _Transcription, spec: OcpSpec, g: np.ndarray) -> list[tuple[str, float, str]]:
     """Largest violation per named constraint group, worst first."""
     out = []
-    L = spec.layout
+    lay = spec.layout
     offset = 0
     nd = sum(tr.defect_sizes)
     if nd:
         d = np.abs(g[:nd])
         k = int(np.argmax(d))
-        out.append(("dynamics defects", float(d[k]), f" ({L.x_names[k % L.nx]})"))
+        out.append(("dynamics defects", float(d[k]), f" ({lay.x_names[k % lay.nx]})"))
     offset = nd
     n_term = spec.terminal.n_conditions
     e = g[offset : offset + n_term]
@@ -416,12 +417,12 @@ def _violations(tr: _Transcription, spec: OcpSpec, g: np.ndarray) -> list[tuple[
         out.append((f"terminal {name}", float(abs(value)), ""))
     offset += n_term
     if tr.bounded:
-        c = g[offset : offset + L.nu * tr.m].reshape(tr.m, L.nu).T  # rows: actuators
+        c = g[offset : offset + lay.nu * tr.m].reshape(tr.m, lay.nu).T  # rows: actuators
         excess = np.abs(c) - spec.bounds.stall_torque[:, None]
-        for i, name in enumerate(L.u_names):
+        for i, name in enumerate(lay.u_names):
             k = int(np.argmax(excess[i]))
             out.append((f"motor bound {name}", float(max(excess[i, k], 0.0)), f" at t = {tr.t[k]:.3f} s"))
-        offset += L.nu * tr.m
+        offset += lay.nu * tr.m
     if tr.n_clearance:
         c = g[offset : offset + tr.n_clearance * tr.m].reshape(tr.m, tr.n_clearance).T
         short = spec.avoidance.margin - c

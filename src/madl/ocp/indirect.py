@@ -47,7 +47,9 @@ from madl.ocp.banded import solve_banded_bvp
 from madl.ocp.direct import DirectOptions, Scheme, _check_options, initial_guess, solve_direct
 from madl.ocp.mesh import DEFAULT_PHASE_PER_INTERVAL, highest_frequency, intervals_for
 from madl.ocp.problem import OcpSpec
-from madl.ocp.solution import SolveStatus, Trajectory, finish
+from madl.ocp.method import Method
+from madl.ocp.result import RawSolution, SolveStatus, Trajectory
+from madl.ocp.verdict import finish
 
 __all__ = ["Engine", "Seed", "IndirectOptions", "solve_indirect", "HamiltonianFunctions", "hamiltonian_functions"]
 
@@ -178,8 +180,8 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
     key = ("hamiltonian", bounded, compile)
     if key in spec._cache:
         return spec._cache[key]
-    L = spec.layout
-    nx, nu = L.nx, L.nu
+    lay = spec.layout
+    nx, nu = lay.nx, lay.nu
     f = spec.model.functions.f
     x, lam, u = ca.SX.sym("x", nx), ca.SX.sym("lam", nx), ca.SX.sym("u", nu)
     p, s = ca.SX.sym("p", 2), ca.SX.sym("s")
@@ -222,7 +224,7 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
     if free:
         trans = lamb[free]
         if n_tip:
-            tip_rows = spec.model.functions.tip(xb[: L.nq])
+            tip_rows = spec.model.functions.tip(xb[: lay.nq])
             trans = trans - ca.mtimes(ca.jacobian(tip_rows, xb)[:, free].T, nu_sym)
         parts.append(trans)
     res = ca.vertcat(*parts)
@@ -256,18 +258,19 @@ def hamiltonian_functions(spec: OcpSpec, *, bounded: bool, compile: bool = True)
 
 def _seed(spec: OcpSpec, options: IndirectOptions, guess: Trajectory | None, t: np.ndarray):
     """States, costates and tip multipliers at times ``t``; and a note of where they came from."""
-    L = spec.layout
+    lay = spec.layout
     if guess is not None:
         x, _ = initial_guess(spec, t, guess)
         tg = guess.t * (spec.tf / guess.tf)
         lam = np.zeros_like(x) if guess.lam is None else np.vstack([np.interp(t, tg, r) for r in guess.lam])
-        return x, lam, f"{guess.method} solution ({guess.link_model}, {guess.payload_kg:g} kg)"
+        return x, lam, f"{guess.method.value} solution ({guess.link_model.value}, {guess.payload_kg:g} kg)"
     if options.seed is Seed.STRAIGHT_LINE:
         x, _ = initial_guess(spec, t)
-        return x, np.zeros((L.nx, t.size)), "straight line, zero costates"
+        return x, np.zeros((lay.nx, t.size)), "straight line, zero costates"
     coarse = solve_direct(
         spec,
         DirectOptions(scheme=Scheme.TRAPEZOIDAL, intervals=options.seed_intervals, compile=False, replay=False),
+        raise_on_failure=False,
     )
     x, _ = initial_guess(spec, t, coarse)
     lam = np.vstack([np.interp(t, coarse.t, r) for r in coarse.lam])
@@ -278,12 +281,12 @@ def _nu_guess(spec: OcpSpec, fns: HamiltonianFunctions, y_end: np.ndarray) -> np
     """Least-squares tip multipliers from the guessed λ(tf) on the free components."""
     if fns.n_params == 0:
         return np.zeros(0)
-    L = spec.layout
-    xs = ca.SX.sym("x", L.nx)
-    dtip = ca.Function("dtip", [xs], [ca.jacobian(spec.model.functions.tip(xs[: L.nq]), xs)])
-    J = np.array(dtip(y_end[: L.nx]))
+    lay = spec.layout
+    xs = ca.SX.sym("x", lay.nx)
+    dtip = ca.Function("dtip", [xs], [ca.jacobian(spec.model.functions.tip(xs[: lay.nq]), xs)])
+    J = np.array(dtip(y_end[: lay.nx]))
     free = ~spec.terminal.fixed
-    return np.linalg.lstsq(J[:, free].T, y_end[L.nx :][free], rcond=None)[0]
+    return np.linalg.lstsq(J[:, free].T, y_end[lay.nx :][free], rcond=None)[0]
 
 
 def _run_bvp(spec, fns, t, y, nu, s, options, engine, warm=False):
@@ -350,7 +353,7 @@ def solve_indirect(
     options: IndirectOptions | None = None,
     *,
     guess: Trajectory | None = None,
-    raise_on_failure: bool = False,
+    raise_on_failure: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> Trajectory:
     """Solve the spec by Pontryagin's principle and collocation (solve_bvp).
@@ -418,13 +421,13 @@ def _solve_with_eta_continuation(spec, options, guess, raise_on_failure, progres
 
 def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Trajectory:
     say = progress or (lambda text: None)
-    L = spec.layout
+    lay = spec.layout
     start = time.perf_counter()
     omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
     n0 = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval)
     engine = options.engine
     if engine is Engine.AUTO:
-        engine = Engine.BANDED if 2 * L.nx * (n0 + 1) > options.banded_above else Engine.SOLVE_BVP
+        engine = Engine.BANDED if 2 * lay.nx * (n0 + 1) > options.banded_above else Engine.SOLVE_BVP
     if engine is Engine.BANDED and options.intervals is None:
         # no mesh adaptation: a floor of 200 intervals for slow (rigid) dynamics
         n0 = intervals_for(spec.tf, omega_max, phase_per_interval=options.banded_phase_per_interval, minimum=200)
@@ -444,7 +447,7 @@ def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Tr
         u = fns.columns("control", sol.y, spec.payload, 1.0)
         from madl.ocp.problem import torque_ratio
 
-        omega = sol.y[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+        omega = sol.y[lay.x_actuated_speeds]
         if float(np.max(torque_ratio(u, omega, spec.bounds))) > 1.0:
             bounded_used = True
             fns = hamiltonian_functions(spec, bounded=True, compile=options.compile)
@@ -466,9 +469,9 @@ def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Tr
     yy[:, 0::2] = sol.y
     m = tt.size
     u = fns.columns("control", yy, spec.payload, s_final)
-    Lval = np.array(spec.functions()["L"].map(m)(yy[: L.nx], u)).ravel()
+    Lval = np.array(spec.functions()["running_cost"].map(m)(yy[: lay.nx], u)).ravel()
     hk = np.diff(tn)
-    cost = float(np.sum(hk / 6 * (Lval[0:-1:2] + 4 * Lval[1::2] + Lval[2::2])))
+    cost = float(np.sum(hk / 6 * (Lval[0:-1:2] + 4 * Lval[1::2] + Lval[2::2])))  # Simpson, as the collocation
     td = np.append((tn[:-1, None] + np.diff(tn)[:, None] * np.linspace(0, 1, 5)[None, :-1]).ravel(), tn[-1])
     ud = fns.columns("control", sol.sol(td), spec.payload, s_final)
     collocation = float(np.max(sol.rms_residuals)) if sol.rms_residuals.size else 0.0
@@ -479,18 +482,21 @@ def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Tr
             message += f"; bounds by smooth saturation down to width {s_final:g}·K1"
     else:
         message = f"{engine.value} did not converge: {sol.message} (max rms residual {collocation:.3g}); stages: {stage_text}; seed: {seed_note}"
-    traj = finish(
-        spec,
-        method="indirect",
+    weights = np.zeros(m)
+    weights[0:-1:2] += hk / 6
+    weights[2::2] += hk / 6
+    weights[1::2] += 4 * hk / 6
+    raw = RawSolution(
+        method=Method.INDIRECT,
         scheme=f"lobatto-iiia ({engine.value})",
         t=tt,
-        x=yy[: L.nx],
+        x=yy[: lay.nx],
         u=u,
-        lam=yy[L.nx :],
+        lam=yy[lay.nx :],
         cost=cost,
         collocation_residual=collocation,
         converged=bool(sol.success),
-        status_if_failed=SolveStatus.NOT_CONVERGED,
+        failure=SolveStatus.NOT_CONVERGED,
         message=message,
         iterations=int(sum(st[2] for st in stages)),
         solve_time_s=wall,
@@ -502,11 +508,11 @@ def _solve_indirect_once(spec, options, guess, raise_on_failure, progress) -> Tr
             "initial_intervals": n0,
             "tip_multipliers": None if fns.n_params == 0 else np.asarray(sol.p).tolist(),
             "saturation_width": s_final if bounded_used else None,
+            "quadrature_weights": weights,
         },
-        do_replay=options.replay,
-        compile=options.compile,
         replay_torques=(td, ud),
     )
+    traj = finish(spec, raw, do_replay=options.replay, compile=options.compile)
     if raise_on_failure and not traj.success:
         raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)
     return traj

@@ -36,14 +36,14 @@ def rest_frequencies(model: Model, q: np.ndarray, payload: np.ndarray) -> np.nda
 
     The actuated coordinates are free (zero torque), so rigid-body modes give 0.
     """
-    L = model.layout
-    if L.n_flex == 0:
+    lay = model.layout
+    if lay.n_flex == 0:
         return np.zeros(0)
-    x = ca.SX.sym("x", L.nx)
+    x = ca.SX.sym("x", lay.nx)
     h = model.functions.bias(x, ca.DM(payload))
     # stiffness in the coordinates matching v: q[n_base:] (wheels, joints, flex)
-    K = -ca.jacobian(h, x[L.n_base : L.nq])
-    x_rest = np.concatenate([np.asarray(q, float), np.zeros(L.nv)])
+    K = -ca.jacobian(h, x[lay.n_base : lay.nq])
+    x_rest = np.concatenate([np.asarray(q, float), np.zeros(lay.nv)])
     Kn = np.array(ca.Function("K", [x], [K])(x_rest))
     M = model.mass_matrix(q, payload)
     Kn = 0.5 * (Kn + Kn.T)
@@ -53,10 +53,10 @@ def rest_frequencies(model: Model, q: np.ndarray, payload: np.ndarray) -> np.nda
 
 def highest_frequency(model: Model, states: list[np.ndarray], payload: np.ndarray) -> float:
     """Largest rest frequency [rad/s] over the given states' configurations (0 when rigid)."""
-    L = model.layout
+    lay = model.layout
     best = 0.0
     for x in states:
-        w = rest_frequencies(model, np.asarray(x)[: L.nq], payload)
+        w = rest_frequencies(model, np.asarray(x)[: lay.nq], payload)
         if w.size:
             best = max(best, float(w[-1]))
     return best

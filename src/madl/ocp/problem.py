@@ -169,6 +169,11 @@ class OcpSpec:
     def layout(self) -> StateLayout:
         return self.model.layout
 
+    @property
+    def basis_payload_kg(self) -> float | None:
+        """The payload the clamped-mass modes are built for in this problem (None: no such modes)."""
+        return self.model.basis_payload_kg(float(self.payload[0]))
+
     def with_payload(self, payload_mass: float, payload_inertia: float | None = None) -> "OcpSpec":
         """The same problem with another payload."""
         return replace(self, payload=self.model.payload_vector(payload_mass, payload_inertia), _cache={})
@@ -197,8 +202,8 @@ class OcpSpec:
     # ----------------------------------------------------------- symbolic
     def running_cost_sx(self, x: ca.SX, u: ca.SX) -> ca.SX:
         """L(x, u) of eq. 3.1 (symbolic)."""
-        L, w = self.layout, self.weights
-        q, v = x[: L.nq], x[L.nq :]
+        lay, w = self.layout, self.weights
+        q, v = x[: lay.nq], x[lay.nq :]
         cost = 0.5 * (ca.dot(ca.DM(w.Wp) * q, q) + ca.dot(ca.DM(w.Wv) * v, v) + ca.dot(ca.DM(w.R) * u, u))
         if self.potential_active:
             from madl.ocp.avoidance import potential_sx
@@ -207,8 +212,8 @@ class OcpSpec:
         return cost
 
     def omega_sx(self, x: ca.SX) -> ca.SX:
-        L = self.layout
-        return x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+        lay = self.layout
+        return x[lay.x_actuated_speeds]
 
     def terminal_error_sx(self, x: ca.SX) -> ca.SX:
         """Φ(x) (symbolic), zero at the goal."""
@@ -227,11 +232,11 @@ class OcpSpec:
 
     def functions(self) -> dict[str, ca.Function]:
         """Cached CasADi Functions: L(x,u), Phi(x), dPhi/dx."""
-        if "L" not in self._cache:
-            L = self.layout
-            x, u = ca.SX.sym("x", L.nx), ca.SX.sym("u", L.nu)
+        if "running_cost" not in self._cache:
+            lay = self.layout
+            x, u = ca.SX.sym("x", lay.nx), ca.SX.sym("u", lay.nu)
             phi = self.terminal_error_sx(x)
-            self._cache["L"] = ca.Function("running_cost", [x, u], [self.running_cost_sx(x, u)])
+            self._cache["running_cost"] = ca.Function("running_cost", [x, u], [self.running_cost_sx(x, u)])
             self._cache["Phi"] = ca.Function("terminal_error", [x], [phi])
             self._cache["dPhi"] = ca.Function("terminal_jacobian", [x], [ca.jacobian(phi, x)])
         return self._cache
@@ -248,8 +253,8 @@ class OcpSpec:
 
     def running_cost(self, x: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         """Integrand split into its terms (effort, position, rate), each (N,)."""
-        L, w = self.layout, self.weights
-        q, v = x[: L.nq], x[L.nq :]
+        lay, w = self.layout, self.weights
+        q, v = x[: lay.nq], x[lay.nq :]
         terms = {
             "effort": 0.5 * np.einsum("i,in->n", w.R, u * u),
             "position": 0.5 * np.einsum("i,in->n", w.Wp, q * q),
@@ -259,7 +264,7 @@ class OcpSpec:
             if "U_obs" not in self._cache:
                 from madl.ocp.avoidance import potential_sx
 
-                qs = ca.SX.sym("q", L.nq)
+                qs = ca.SX.sym("q", lay.nq)
                 self._cache["U_obs"] = ca.Function("obstacle_potential", [qs],
                                                    [potential_sx(self.model, self.avoidance, qs)])
             terms["obstacle"] = np.array(self._cache["U_obs"].map(q.shape[1])(q)).ravel()
@@ -268,14 +273,14 @@ class OcpSpec:
 
 def _goal_guess_free(model: Model, cfg: RobotConfig, x_start: np.ndarray) -> np.ndarray:
     """A guess of the final state for a free goal: the start's base shifted with the tip."""
-    L = model.layout
+    lay = model.layout
     goal = cfg.task.goal
-    q = x_start[: L.nq].copy()
-    q[L.q_flex] = 0.0
-    tip_start = model.tip(x_start[: L.nq])
+    q = x_start[: lay.nq].copy()
+    q[lay.q_flex] = 0.0
+    tip_start = model.tip(x_start[: lay.nq])
     target = np.asarray(goal.end_effector, dtype=float)
     lengths = tuple(link.length for link in model.params.links)
-    if L.fixed_base:
+    if lay.fixed_base:
         root, heading = (0.0, 0.0), 0.0
     elif goal.base is not None:
         q[0], q[1], q[2] = goal.base.x, goal.base.y, goal.base.heading
@@ -283,8 +288,8 @@ def _goal_guess_free(model: Model, cfg: RobotConfig, x_start: np.ndarray) -> np.
     else:
         q[0:2] += target - tip_start
         root, heading = (q[0], q[1]), q[2]
-    q[L.q_joints] = two_link_ik(tuple(target), root, heading, lengths, goal.elbow, "task.goal.end_effector")
-    return np.concatenate([q, np.zeros(L.nv)])
+    q[lay.q_joints] = two_link_ik(tuple(target), root, heading, lengths, goal.elbow, "task.goal.end_effector")
+    return np.concatenate([q, np.zeros(lay.nv)])
 
 
 def build_spec(
@@ -310,25 +315,25 @@ def build_spec(
     cfg = config if config is not None else model.config
     if cfg is None or cfg.task is None:
         raise ConfigError("task: this configuration has no [task] section (tf, start, goal)")
-    L = model.layout
+    lay = model.layout
     goal_cfg = cfg.task.goal
-    x0 = point_state(model, cfg.task.start, "start").x(L.nv)
+    x0 = point_state(model, cfg.task.start, "start").x(lay.nv)
     if goal_cfg.free:
         x_goal = _goal_guess_free(model, cfg, x0)
-        fixed = np.zeros(L.nx, dtype=bool)
-        fixed[L.q_flex] = True
-        fixed[L.nq :] = True
+        fixed = np.zeros(lay.nx, dtype=bool)
+        fixed[lay.q_flex] = True
+        fixed[lay.nq :] = True
         if goal_cfg.wheels is not None:
-            x_goal[L.q_wheels] = goal_cfg.wheels
-            fixed[L.q_wheels] = True
+            x_goal[lay.q_wheels] = goal_cfg.wheels
+            fixed[lay.q_wheels] = True
         terminal = Terminal(x_goal=x_goal, fixed=fixed, tip_goal=np.asarray(goal_cfg.end_effector, dtype=float))
     else:
         goal = point_state(model, goal_cfg, "goal")
-        x_goal = goal.x(L.nv)
-        fixed = np.ones(L.nx, dtype=bool)
-        if not goal.wheels_given and not L.fixed_base:
-            fixed[L.q_wheels] = False
-            x_goal[L.q_wheels] = _wheel_guess(model, x0, x_goal)  # free: only a guess
+        x_goal = goal.x(lay.nv)
+        fixed = np.ones(lay.nx, dtype=bool)
+        if not goal.wheels_given and not lay.fixed_base:
+            fixed[lay.q_wheels] = False
+            x_goal[lay.q_wheels] = _wheel_guess(model, x0, x_goal)  # free: only a guess
         terminal = Terminal(x_goal=x_goal, fixed=fixed)
     bounds = None
     if cfg.actuators is not None:
@@ -340,7 +345,7 @@ def build_spec(
         x0=x0,
         terminal=terminal,
         tf=float(cfg.task.tf),
-        weights=CostWeights.from_config(cfg.task.cost, L),
+        weights=CostWeights.from_config(cfg.task.cost, lay),
         bounds=bounds,
         impose_bounds=impose_bounds,
         payload=model.payload_vector(payload_mass),

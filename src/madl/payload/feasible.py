@@ -17,7 +17,7 @@ import time
 
 from madl.errors import InputError
 from madl.ocp.direct import DirectOptions, solve_direct
-from madl.payload.search import Attempt, Criterion, PayloadResult, SearchMethod
+from madl.payload.result import Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod, SeedRoute
 
 __all__ = ["max_feasible_payload", "WARM_START_IPOPT"]
 
@@ -59,26 +59,21 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
     opts = options or DirectOptions()
     if guess is not None and not opts.ipopt:
         opts = dataclasses.replace(opts, ipopt=WARM_START_IPOPT)
-    nlp = solve_direct(bounded, opts, guess=guess, payload_range=(0.0, m_max), effort_weight=effort_weight)
-    attempts = [Attempt(payload_kg=nlp.payload_kg, max_torque_ratio=nlp.max_torque_ratio or float("inf"),
-                        converged=nlp.success, binding_actuator=nlp.binding_actuator,
-                        binding_time_s=nlp.binding_time_s, cost=nlp.cost, solve_time_s=nlp.solve_time_s,
-                        status=f"NLP: {nlp.status.value}", trajectory=nlp)]
+    nlp = solve_direct(bounded, opts, guess=guess, payload_range=(0.0, m_max), effort_weight=effort_weight,
+                       raise_on_failure=False)
+    attempts = [Attempt.of(nlp.payload_kg, nlp, SeedRoute.NLP)]
     if nlp.solver_stats.get("return_status") != "Solve_Succeeded":
         return PayloadResult(None, Criterion.FEASIBLE, SearchMethod.NLP, 0.0, attempts, time.perf_counter() - start,
-                             False, f"the maximum-payload NLP failed: {nlp.message}", nlp)
+                             PayloadStatus.NLP_FAILED, f"the maximum-payload NLP failed: {nlp.message}", nlp)
     m_found = nlp.payload_kg * (1.0 - polish_margin)
-    polished = solve_direct(bounded.with_payload(m_found), opts, guess=nlp)
-    attempts.append(Attempt(payload_kg=m_found, max_torque_ratio=polished.max_torque_ratio or float("inf"),
-                            converged=polished.success, binding_actuator=polished.binding_actuator,
-                            binding_time_s=polished.binding_time_s, cost=polished.cost,
-                            solve_time_s=polished.solve_time_s, status=polished.status.value, trajectory=polished))
+    polished = solve_direct(bounded.with_payload(m_found), opts, guess=nlp, raise_on_failure=False)
+    attempts.append(Attempt.of(m_found, polished, SeedRoute.POLISH, continued_from_kg=nlp.payload_kg))
     wall = time.perf_counter() - start
     if not polished.success:
         return PayloadResult(None, Criterion.FEASIBLE, SearchMethod.NLP, nlp.payload_kg * polish_margin, attempts,
-                             wall, False, f"the NLP found {nlp.payload_kg:.4g} kg but the polishing solve failed: "
-                             f"{polished.message}", polished)
+                             wall, PayloadStatus.NLP_FAILED, f"the NLP found {nlp.payload_kg:.4g} kg but the polishing "
+                             f"solve failed: {polished.message}", polished, nlp_payload_kg=nlp.payload_kg)
     msg = (f"{m_found:.4g} kg (feasible, one NLP; NLP optimum {nlp.payload_kg:.5g} kg): {polished.binding_actuator} "
            f"at {polished.max_torque_ratio:.3f} of its envelope at t = {polished.binding_time_s:.3f} s")
     return PayloadResult(m_found, Criterion.FEASIBLE, SearchMethod.NLP, nlp.payload_kg * polish_margin, attempts,
-                         wall, True, msg, polished, notes={"nlp_payload_kg": nlp.payload_kg})
+                         wall, PayloadStatus.BOUND, msg, polished, nlp_payload_kg=nlp.payload_kg)

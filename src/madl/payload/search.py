@@ -22,115 +22,18 @@ m_p and a touch payload known in closed form):
 
 from __future__ import annotations
 
-import dataclasses
-import enum
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
 from madl.errors import InputError
+from madl.payload.result import Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod, SeedRoute
 
-__all__ = ["Criterion", "SearchMethod", "Attempt", "PayloadResult", "search_two_stage", "search_bisection",
-           "touch_evaluator", "default_max_jump", "FLEXIBLE_MAX_JUMP_KG"]
+__all__ = ["search_two_stage", "search_bisection", "touch_evaluator", "default_max_jump", "FLEXIBLE_MAX_JUMP_KG",
+           "Evaluator"]
 
-
-class Criterion(enum.Enum):
-    TOUCH = "touch"
-    FEASIBLE = "feasible"
-
-
-class SearchMethod(enum.Enum):
-    TWO_STAGE = "two-stage"
-    BISECTION = "bisection"
-    NLP = "nlp"  # the feasible criterion: one NLP with m_p as a variable
-
-
-@dataclass(frozen=True)
-class Attempt:
-    """One trajectory solve at one payload."""
-
-    payload_kg: float
-    max_torque_ratio: float  # inf when the solve failed
-    converged: bool  # the solver converged and the replay reached the goal within epsilon
-    binding_actuator: str | None = None
-    binding_time_s: float | None = None
-    cost: float = float("nan")
-    solve_time_s: float = 0.0
-    status: str = ""
-    trajectory: object | None = field(default=None, repr=False, compare=False)
-    n_solves: int = 1  # trajectory solves this attempt took (continuation substeps, retries)
-
-    @property
-    def allowed(self) -> bool:
-        # 1e-6: a hard-bounded NLP meets its bounds to IPOPT's tolerance, not exactly
-        return self.converged and self.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
-
-
-@dataclass(frozen=True)
-class PayloadResult:
-    """The maximum payload and how it was found.
-
-    Attributes
-    ----------
-    payload_max_kg
-        Largest allowed payload found (None when even the smallest one fails).
-    attempts
-        Every payload tried, in order.
-    trajectory
-        The trajectory at ``payload_max_kg``.
-    """
-
-    payload_max_kg: float | None
-    criterion: Criterion
-    search: SearchMethod
-    accuracy_kg: float
-    attempts: list[Attempt]
-    time_s: float
-    success: bool
-    message: str
-    trajectory: object | None = None
-    notes: dict = field(default_factory=dict)
-
-    @property
-    def solves(self) -> int:
-        """Trajectory solves, counting continuation substeps and retries."""
-        return sum(a.n_solves for a in self.attempts)
-
-    @property
-    def best(self) -> Attempt | None:
-        allowed = [a for a in self.attempts if a.allowed]
-        return max(allowed, key=lambda a: a.payload_kg) if allowed else None
-
-    def summary(self) -> dict:
-        best = self.best
-        return {
-            "payload_max_kg": self.payload_max_kg,
-            "criterion": self.criterion.value,
-            "search": self.search.value,
-            "accuracy_kg": self.accuracy_kg,
-            "binding_actuator": None if best is None else best.binding_actuator,
-            "binding_time_s": None if best is None else best.binding_time_s,
-            "max_torque_ratio": None if best is None else best.max_torque_ratio,
-            "solves": self.solves,
-            "payloads_tried": len(self.attempts),
-            "time_s": self.time_s,
-            "success": self.success,
-            "message": self.message,
-            **self.notes,
-            "attempts": [
-                {"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged,
-                 "allowed": a.allowed, "cost": a.cost, "binding_actuator": a.binding_actuator,
-                 "binding_time_s": a.binding_time_s, "status": a.status, "solve_time_s": a.solve_time_s,
-                 "n_solves": a.n_solves}
-                for a in self.attempts
-            ],
-        }
-
-
-RATIO_TOLERANCE = 1e-6
 
 # Flexible links: warm starts of the indirect solver from 1 kg away fail (measured, paper case 1, one
 # mode per link: 2.5 -> 3.5 kg with solve_bvp), from 0.5 kg away they converge in ~6 s. A failed
@@ -194,29 +97,31 @@ def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress, max_jump: 
     return run
 
 
-def _result(criterion, method, e, attempts, start, note="", max_jump: float | None = None) -> PayloadResult:
+def _result(criterion, method, e, attempts, start, note="", max_jump: float | None = None,
+            reached_max: bool = False) -> PayloadResult:
     allowed = [a for a in attempts if a.allowed]
     wall = time.perf_counter() - start
     if not allowed:
         first = attempts[0]
-        why = "did not converge" if not first.converged else f"uses {first.max_torque_ratio:.3f} of an envelope"
-        return PayloadResult(None, criterion, method, e, attempts, wall, False,
-                             f"even the smallest payload {first.payload_kg:g} kg {why}", None,
-                             notes={"max_jump_kg": max_jump})
+        why = (f"did not converge ({first.status.value})" if not first.converged
+               else f"uses {first.max_torque_ratio:.3f} of an envelope")
+        return PayloadResult(None, criterion, method, e, attempts, wall, PayloadStatus.NONE_ALLOWED,
+                             f"even the smallest payload {first.payload_kg:g} kg {why}", None, max_jump_kg=max_jump)
     best = max(allowed, key=lambda a: a.payload_kg)
     above = [a for a in attempts if a.payload_kg > best.payload_kg and not a.allowed]
     stop = min(above, key=lambda a: a.payload_kg) if above else None
-    notes = {"limited_by": "bound", "max_jump_kg": max_jump}
+    status, failed_at = (PayloadStatus.M_MAX if reached_max else PayloadStatus.BOUND), None
     if stop is not None and not stop.converged:
         # the paper counts a lost accuracy as the limit too, but the user must see it was not a bound
-        notes = {"limited_by": "failed_solve", "failed_at_kg": stop.payload_kg, "failed_status": stop.status,
-                 "max_jump_kg": max_jump}
-        note = (f"limited by a failed trajectory solve at {stop.payload_kg:.4g} kg ({stop.status}), not by a bound: "
-                f"the largest torque ratio at the maximum is only {best.max_torque_ratio:.3f}" + (f"; {note}" if note else ""))
+        status, failed_at = PayloadStatus.FAILED_SOLVE, stop.payload_kg
+        note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}), "
+                f"and the largest torque ratio at {best.payload_kg:.4g} kg is only {best.max_torque_ratio:.3f}"
+                + (f"; {note}" if note else ""))
     msg = (f"{best.payload_kg:.4g} kg ({criterion.value}, {method.value}, accuracy {e:g} kg): "
            f"{best.binding_actuator} at {best.max_torque_ratio:.3f} of its envelope at t = {best.binding_time_s:.3f} s"
            + (f"; {note}" if note else ""))
-    return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, True, msg, best.trajectory, notes=notes)
+    return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, status, msg, best.trajectory,
+                         failed_at_kg=failed_at, max_jump_kg=max_jump)
 
 
 def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
@@ -243,7 +148,8 @@ def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
         m_next = m + step
         if m_next > m_max:
             return _result(Criterion.TOUCH, SearchMethod.TWO_STAGE, e, attempts, start,
-                           f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump)
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump,
+                           reached_max=True)
         a = run(m_next)
         if not a.allowed:
             break
@@ -286,7 +192,8 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
         lo = hi
         if m >= m_max:
             return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
-                           f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump)
+                           f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump,
+                           reached_max=True)
         width *= 2
     # a continuation march may have stopped below m: the bracket is the closest allowed/not-allowed pair
     lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
@@ -307,49 +214,49 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
 
 
-def touch_evaluator(spec, method: str = "indirect", options=None, continuation_steps: int = 4) -> Evaluator:
+def touch_evaluator(spec, options=None, continuation_steps: int = 4) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
 
-    Each solve is warm-started from the nearest converged payload. When that
-    fails, the payload is continued from there in ``continuation_steps``
-    substeps; when that fails too, the default seed is tried. The attempt's
-    status says which path converged (one attempt may cost several solves;
-    ``solve_time_s`` counts them all).
+    ``options`` (IndirectOptions, the default, or DirectOptions) choose the
+    solver. Each solve is warm-started from the nearest converged payload.
+    When that fails, the payload is continued from there in
+    ``continuation_steps`` substeps; when that fails too, the default seed is
+    tried. The attempt's ``route`` says which start decided it (one attempt
+    may cost several solves; ``solve_time_s`` counts them all).
     """
-    from madl.ocp.direct import solve_direct
-    from madl.ocp.indirect import solve_indirect
+    from madl.ocp.solve import solve
 
     if spec.bounds is None:
         raise InputError("actuators: the touch criterion needs motor envelopes ([actuators] stall_torque, slope)")
-    solve = solve_indirect if method == "indirect" else solve_direct
     base = spec.with_bounds(False)
+
+    def run(spec_m, guess=None):
+        return solve(spec_m, options, guess=guess, raise_on_failure=False)
 
     def evaluate(m: float, near: Attempt | None) -> Attempt:
         spec_m = base.with_payload(m)
-        traj = solve(spec_m, options, guess=None if near is None else near.trajectory)
-        status, spent, n = traj.status.value, traj.solve_time_s, 1
-        if not traj.success and near is not None:
-            # A warm start from a distant payload can leave Newton's basin (measured: linear links,
-            # 0.5 -> 1.5 kg). Continue in the payload instead: substeps from the converged neighbour,
-            # each warm-started from the last; then, failing that, the default seed. Recorded in status.
-            guess, ok = near.trajectory, True
-            for frac in np.linspace(0.0, 1.0, continuation_steps + 1)[1:]:
-                m_k = near.payload_kg + frac * (m - near.payload_kg)
-                traj = solve(base.with_payload(m_k), options, guess=guess)
-                spent, n = spent + traj.solve_time_s, n + 1
-                if not traj.success:
-                    ok = False
-                    break
-                guess = traj
-            status = f"{traj.status.value} (payload continuation from {near.payload_kg:.4g} kg in {continuation_steps} steps)"
-            if not ok:
-                traj = solve(spec_m, options)
-                spent, n = spent + traj.solve_time_s, n + 1
-                status = (f"{traj.status.value} (default seed, after the warm start and the payload continuation "
-                          f"from {near.payload_kg:.4g} kg failed)")
-        ratio = traj.max_torque_ratio if traj.success else float("inf")
-        return Attempt(payload_kg=float(m), max_torque_ratio=float(ratio), converged=traj.success,
-                       binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s,
-                       cost=traj.cost, solve_time_s=spent, status=status, trajectory=traj, n_solves=n)
+        if near is None:
+            return Attempt.of(m, run(spec_m), SeedRoute.DEFAULT)
+        traj = run(spec_m, near.trajectory)
+        spent, n = traj.solve_time_s, 1
+        if traj.success:
+            return Attempt.of(m, traj, SeedRoute.WARM, continued_from_kg=near.payload_kg)
+        # A warm start from a distant payload can leave Newton's basin (measured: linear links,
+        # 0.5 -> 1.5 kg). Continue in the payload instead: substeps from the converged neighbour,
+        # each warm-started from the last; then, failing that, the default seed.
+        guess = near.trajectory
+        for frac in np.linspace(0.0, 1.0, continuation_steps + 1)[1:]:
+            m_k = near.payload_kg + frac * (m - near.payload_kg)
+            traj = run(base.with_payload(m_k), guess)
+            spent, n = spent + traj.solve_time_s, n + 1
+            if not traj.success:
+                break
+            guess = traj
+        if traj.success:
+            return Attempt.of(m, traj, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=spent,
+                              continued_from_kg=near.payload_kg)
+        traj = run(spec_m)
+        return Attempt.of(m, traj, SeedRoute.DEFAULT_AFTER_FAILURES, n_solves=n + 1,
+                          solve_time_s=spent + traj.solve_time_s, continued_from_kg=near.payload_kg)
 
     return evaluate

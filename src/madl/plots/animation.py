@@ -13,17 +13,16 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import matplotlib
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+import numpy as np
+from matplotlib import animation
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
-
-from madl.errors import InputError  # noqa: E402
-from madl.model.model import Model  # noqa: E402
-from madl.ocp.solution import Trajectory  # noqa: E402
-from madl.plots.robot import draw_robot  # noqa: E402
+from madl.errors import InputError
+from madl.model.model import Model
+from madl.ocp.result import Trajectory
+from madl.plots.robot import draw_robot
 
 __all__ = ["animate_trajectory"]
 
@@ -44,9 +43,9 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
     obstacles
         (centre, radius) pairs [m]; ``influence`` [m] draws each one's ρ0 circle too.
     """
-    L = model.layout
-    if traj.x.shape[0] != L.nx:
-        raise InputError(f"trajectory has {traj.x.shape[0]} states, the model has {L.nx}: build the model with the "
+    lay = model.layout
+    if traj.x.shape[0] != lay.nx:
+        raise InputError(f"trajectory has {traj.x.shape[0]} states, the model has {lay.nx}: build the model with the "
                          "link model and modes per link the trajectory was solved with (--link-model, --modes)")
     if fmt not in ("gif", "mp4"):
         raise InputError(f"format = {fmt!r}: must be gif or mp4")
@@ -58,13 +57,14 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
     if not (np.isfinite(deflection_scale) and deflection_scale > 0):
         raise InputError(f"deflection_scale = {deflection_scale}: must be a finite number > 0")
     times = np.linspace(traj.t[0], traj.t[-1], frames)
-    q = np.vstack([np.interp(times, traj.t, row) for row in traj.x[: L.nq]])
+    q = np.vstack([np.interp(times, traj.t, row) for row in traj.x[: lay.nq]])
     q_draw = q.copy()
-    q_draw[L.q_flex] *= deflection_scale
+    q_draw[lay.q_flex] *= deflection_scale
     tip = model.tip(q)
     ratio = None if traj.torque_ratio is None else traj.torque_ratio
 
-    fig = plt.figure(figsize=(9, 5))
+    fig = Figure(figsize=(9, 5))
+    FigureCanvasAgg(fig)  # the writers grab frames from an Agg canvas
     ax = fig.add_axes([0.08, 0.1, 0.58, 0.8])
     allpts = np.hstack([model.body_points(q_draw[:, k]) for k in (0, frames // 2, frames - 1)])
     pad = 0.4
@@ -75,9 +75,9 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
     def draw(k: int):
         ax.clear()
         for centre, radius in obstacles:
-            ax.add_patch(plt.Circle(centre, radius, color="k", alpha=0.6))
+            ax.add_patch(Circle(centre, radius, color="k", alpha=0.6))
             if influence:
-                ax.add_patch(plt.Circle(centre, radius + influence, fill=False, ls=":", color="0.4"))
+                ax.add_patch(Circle(centre, radius + influence, fill=False, ls=":", color="0.4"))
         ax.plot(tip[0, : k + 1], tip[1, : k + 1], "-", color="tab:blue", lw=1.2)
         draw_robot(ax, model, q_draw[:, k], color="tab:green")
         ax.set_xlim(*xlim)
@@ -85,8 +85,8 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        scale = "" if L.n_flex == 0 else f", deflection ×{deflection_scale:g}"
-        ax.set_title(f"{traj.link_model} links, {traj.payload_kg:.3g} kg, t = {times[k]:.2f} s{scale}", fontsize=10)
+        scale = "" if lay.n_flex == 0 else f", deflection ×{deflection_scale:g}"
+        ax.set_title(f"{traj.link_model.value} links, {traj.payload_kg:.3g} kg, t = {times[k]:.2f} s{scale}", fontsize=10)
         if inset is not None:
             inset.clear()
             for i, name in enumerate(traj.u_names):
@@ -104,5 +104,4 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
     path.parent.mkdir(parents=True, exist_ok=True)
     writer = animation.PillowWriter(fps=fps) if fmt == "gif" else animation.FFMpegWriter(fps=fps)
     anim.save(str(path), writer=writer, dpi=dpi)
-    plt.close(fig)
     return path

@@ -6,16 +6,19 @@ anything.
 
 from __future__ import annotations
 
-import matplotlib
+from matplotlib.figure import Figure
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from madl.model.dynamics import SAMPLES_PER_LINK  # noqa: E402
-from madl.model.model import Model  # noqa: E402
+from madl.model.dynamics import SAMPLES_PER_LINK
+from madl.model.model import Model
 
 __all__ = ["draw_robot", "simulation_figure"]
+
+
+def _subplots(*args, figsize=(8, 6), **kwargs):
+    """A Figure (no pyplot, so no backend is chosen for the caller) and its axes, constrained layout."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def draw_robot(ax, model: Model, q: np.ndarray, color: str = "k", label: str | None = None, alpha: float = 1.0):
@@ -23,15 +26,15 @@ def draw_robot(ax, model: Model, q: np.ndarray, color: str = "k", label: str | N
     pts = model.body_points(q)
     labels = model.point_labels
     idx = {name: k for k, name in enumerate(labels)}
-    L = model.layout
-    if not L.fixed_base:
+    lay = model.layout
+    if not lay.fixed_base:
         corners = pts[:, [idx["corner_fl"], idx["corner_fr"], idx["corner_rr"], idx["corner_rl"], idx["corner_fl"]]]
         ax.plot(corners[0], corners[1], color=color, lw=1.2, alpha=alpha)
     first = idx["link_1_s0"]
-    for i in range(L.n_links):
+    for i in range(lay.n_links):
         seg = pts[:, first + i * SAMPLES_PER_LINK : first + (i + 1) * SAMPLES_PER_LINK]
         ax.plot(seg[0], seg[1], color=color, lw=2.0, alpha=alpha, label=label if i == 0 else None)
-    joints = pts[:, [idx[f"joint_{i + 1}"] for i in range(L.n_links)]]
+    joints = pts[:, [idx[f"joint_{i + 1}"] for i in range(lay.n_links)]]
     ax.plot(joints[0], joints[1], "o", color=color, ms=4, alpha=alpha)
     tip = pts[:, idx["tip"]]
     ax.plot(tip[0], tip[1], "s", color=color, ms=5, alpha=alpha)
@@ -49,12 +52,12 @@ def simulation_figure(model: Model, t: np.ndarray, x: np.ndarray, u: np.ndarray,
     u : (nu, N)
     tip_deflection : (n_links, N), optional
     """
-    L = model.layout
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
+    lay = model.layout
+    fig, axes = _subplots(2, 2, figsize=(11, 8))
     ax = axes[0, 0]
-    q = x[: L.nq]
+    q = x[: lay.nq]
     tip = model.tip(q)
-    if not L.fixed_base:
+    if not lay.fixed_base:
         ax.plot(q[0], q[1], "-", color="tab:blue", label="mount point F")
     ax.plot(tip[0], tip[1], "-", color="tab:red", label="end effector")
     draw_robot(ax, model, q[:, 0], color="0.4", label="start")
@@ -65,15 +68,15 @@ def simulation_figure(model: Model, t: np.ndarray, x: np.ndarray, u: np.ndarray,
     ax.legend(fontsize=8)
     ax.set_title("paths")
     ax = axes[0, 1]
-    for k in range(L.n_wheels + L.n_links):
-        name = L.q_names[L.q_wheels.start + k]
-        ax.plot(t, q[L.q_wheels.start + k], label=name)
+    for k in range(lay.n_wheels + lay.n_links):
+        name = lay.q_names[lay.q_wheels.start + k]
+        ax.plot(t, q[lay.q_wheels.start + k], label=name)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("angle [rad]")
     ax.legend(fontsize=8)
     ax.set_title("wheel and joint angles")
     ax = axes[1, 0]
-    for k, name in enumerate(L.u_names):
+    for k, name in enumerate(lay.u_names):
         ax.plot(t, u[k], label=name)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("torque [N·m]")
@@ -81,17 +84,17 @@ def simulation_figure(model: Model, t: np.ndarray, x: np.ndarray, u: np.ndarray,
     ax.set_title("torques")
     ax = axes[1, 1]
     if tip_deflection is not None:
-        for i in range(L.n_links):
+        for i in range(lay.n_links):
             ax.plot(t, 1e3 * tip_deflection[i], label=f"link {i + 1}")
         ax.set_ylabel("tip deflection [mm]")
         ax.set_title("link tip deflections")
     else:
-        for k, name in enumerate(L.flex_names):
-            ax.plot(t, 1e3 * x[L.q_flex.start + k], label=name)
+        for k, name in enumerate(lay.flex_names):
+            ax.plot(t, 1e3 * x[lay.q_flex.start + k], label=name)
         ax.set_ylabel("flexible coordinate [mm]")
         ax.set_title("flexible coordinates")
     ax.set_xlabel("t [s]")
-    if L.n_flex:
+    if lay.n_flex:
         ax.legend(fontsize=8)
     if title:
         fig.suptitle(title)

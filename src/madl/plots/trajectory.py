@@ -12,15 +12,12 @@ the ``labels`` given) and returns a matplotlib Figure.
 
 from __future__ import annotations
 
-import matplotlib
+from matplotlib.patches import Circle
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from madl.model.model import Model  # noqa: E402
-from madl.ocp.solution import Trajectory  # noqa: E402
-from madl.plots.robot import draw_robot  # noqa: E402
+from madl.model.model import Model
+from madl.ocp.result import Trajectory
+from madl.plots.robot import _subplots, draw_robot
 
 __all__ = ["path_figure", "path_panels_figure", "angles_figure", "torques_figure", "deflection_figure", "trajectory_figures", "tip_deflections"]
 
@@ -32,7 +29,7 @@ def _items(models, trajs, labels):
         trajs, models = [trajs], [models]
     elif isinstance(models, Model):
         models = [models] * len(trajs)
-    labels = labels or [t.link_model for t in trajs]
+    labels = labels or [t.link_model.value for t in trajs]
     return list(zip(models, trajs, labels))
 
 
@@ -52,21 +49,21 @@ def tip_deflections(model: Model, traj: Trajectory) -> np.ndarray:
 
     With the modes normalised to φ(L) = 1 this is the sum of the link's modal coordinates.
     """
-    L = model.layout
-    out = np.zeros((L.n_links, traj.t.size))
-    for i in range(L.n_links):
-        sl = L.q_link_flex(i)
+    lay = model.layout
+    out = np.zeros((lay.n_links, traj.t.size))
+    for i in range(lay.n_links):
+        sl = lay.q_link_flex(i)
         out[i] = traj.x[sl].sum(axis=0)
     return out
 
 
 def _draw_paths(ax, items, obstacles=()) -> None:
     for k, (model, traj, label) in enumerate(items):
-        L = model.layout
+        lay = model.layout
         c = _color(label, k)
-        q = traj.x[: L.nq]
+        q = traj.x[: lay.nq]
         tip = model.tip(q)
-        if not L.fixed_base:
+        if not lay.fixed_base:
             ax.plot(q[0], q[1], "--", color=c, lw=1.2, label=f"F ({label})")
         ax.plot(tip[0], tip[1], "-", color=c, lw=1.8, label=f"end effector ({label})")
         if k == 0:
@@ -86,7 +83,7 @@ def _draw_paths(ax, items, obstacles=()) -> None:
                 pts = model.body_points(traj.x[: model.layout.nq, j])[:, corners]
                 ax.plot(pts[0], pts[1], color=_color(label, k), lw=0.6, alpha=0.35)
     for centre, radius in obstacles:
-        ax.add_patch(plt.Circle(centre, radius, color="k", alpha=0.6))
+        ax.add_patch(Circle(centre, radius, color="k", alpha=0.6))
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -96,7 +93,7 @@ def _draw_paths(ax, items, obstacles=()) -> None:
 
 def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
     """Paths of F and of the end effector, the robot at start and at the goal (all overlaid)."""
-    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    fig, ax = _subplots(figsize=(8, 6))
     _draw_paths(ax, _items(models, trajs, labels), obstacles)
     ax.set_title(title or "paths of the mount point F and the end effector")
     return fig
@@ -105,7 +102,7 @@ def path_figure(models, trajs, labels=None, title: str = "", obstacles=()):
 def path_panels_figure(models, trajs, labels=None, title: str = "", obstacles=()):
     """One panel per trajectory: its paths and the robot drawn at A and B (the paper's Fig. 5a)."""
     items = _items(models, trajs, labels)
-    fig, axes = plt.subplots(1, len(items), figsize=(5.5 * len(items), 3.4), constrained_layout=True, squeeze=False)
+    fig, axes = _subplots(1, len(items), figsize=(5.5 * len(items), 3.4), squeeze=False)
     for ax, (model, traj, label) in zip(axes[0], items):
         _draw_paths(ax, [(model, traj, label)], obstacles)
         ax.set_title(label)
@@ -117,15 +114,15 @@ def angles_figure(models, trajs, labels=None, title: str = ""):
     """Joint angles (left) and wheel angles (right, mobile base)."""
     items = _items(models, trajs, labels)
     mobile = not items[0][0].layout.fixed_base
-    fig, axes = plt.subplots(1, 2 if mobile else 1, figsize=(11 if mobile else 6, 4), constrained_layout=True, squeeze=False)
+    fig, axes = _subplots(1, 2 if mobile else 1, figsize=(11 if mobile else 6, 4), squeeze=False)
     for k, (model, traj, label) in enumerate(items):
-        L = model.layout
+        lay = model.layout
         c = _color(label, k)
-        for j, name in enumerate(L.q_names[L.q_joints]):
-            axes[0, 0].plot(traj.t, traj.x[L.q_joints][j], color=c, ls=["-", "--", ":", "-."][j % 4], label=f"{name} ({label})")
+        for j, name in enumerate(lay.q_names[lay.q_joints]):
+            axes[0, 0].plot(traj.t, traj.x[lay.q_joints][j], color=c, ls=["-", "--", ":", "-."][j % 4], label=f"{name} ({label})")
         if mobile:
-            for j, name in enumerate(L.q_names[L.q_wheels]):
-                axes[0, 1].plot(traj.t, traj.x[L.q_wheels][j], color=c, ls=["-", "--"][j], label=f"{name} ({label})")
+            for j, name in enumerate(lay.q_names[lay.q_wheels]):
+                axes[0, 1].plot(traj.t, traj.x[lay.q_wheels][j], color=c, ls=["-", "--"][j], label=f"{name} ({label})")
     _style(axes[0, 0], "joint angle [rad]")
     if mobile:
         _style(axes[0, 1], "wheel angle [rad]")
@@ -139,7 +136,7 @@ def torques_figure(models, trajs, labels=None, title: str = ""):
     nu = items[0][0].layout.nu
     cols = 2 if nu > 1 else 1
     rows = int(np.ceil(nu / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.2 * rows), constrained_layout=True, squeeze=False)
+    fig, axes = _subplots(rows, cols, figsize=(11, 3.2 * rows), squeeze=False)
     for k, (model, traj, label) in enumerate(items):
         c = _color(label, k)
         for i, name in enumerate(model.layout.u_names):
@@ -161,7 +158,7 @@ def deflection_figure(models, trajs, labels=None, title: str = ""):
     """Tip deflection of each link against time."""
     items = _items(models, trajs, labels)
     n = items[0][0].layout.n_links
-    fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 3.6), constrained_layout=True, squeeze=False)
+    fig, axes = _subplots(1, n, figsize=(5.5 * n, 3.6), squeeze=False)
     for k, (model, traj, label) in enumerate(items):
         if not model.layout.n_flex:
             continue  # rigid links: nothing to draw

@@ -37,12 +37,12 @@ def quintic(tau: np.ndarray) -> np.ndarray:
 def task_reference_motion(model: Model, n: int = 2001) -> PrescribedMotion:
     """The reference motion of the model's task, sampled at ``n`` times over [0, tf]."""
     start, goal, tf = task_states(model)
-    L = model.layout
+    lay = model.layout
     t = np.linspace(0.0, tf, n)
     s = quintic(t / tf)
     q0, q1 = start.q, goal.q
-    joints = q0[L.q_joints, None] + (q1[L.q_joints] - q0[L.q_joints])[:, None] * s[None, :]
-    if L.fixed_base:
+    joints = q0[lay.q_joints, None] + (q1[lay.q_joints] - q0[lay.q_joints])[:, None] * s[None, :]
+    if lay.fixed_base:
         return PrescribedMotion(t=t, joints=joints)
     d = model.params.base.mount_offset
     phi0, phi1 = q0[2], q1[2]

@@ -87,22 +87,22 @@ class PrescribedMotion:
         """Read a table with columns t, theta_1..theta_N and (theta_r, theta_l) or (X_F, Y_F, phi)."""
         col = read_table(path, "prescribed motion")
         header = list(col)
-        L = model.layout
-        joints = [f"theta_{i + 1}" for i in range(L.n_links)]
+        lay = model.layout
+        joints = [f"theta_{i + 1}" for i in range(lay.n_links)]
         allowed = {"t", *joints}
-        if not L.fixed_base:
+        if not lay.fixed_base:
             allowed |= {"theta_r", "theta_l", "X_F", "Y_F", "phi"}
         unknown = [h for h in header if h not in allowed]
         missing = [h for h in ["t", *joints] if h not in col]
         if unknown or missing:
             raise InputError(
                 f"{path}: columns must be t, {', '.join(joints)}"
-                + ("" if L.fixed_base else " and theta_r, theta_l or X_F, Y_F, phi")
+                + ("" if lay.fixed_base else " and theta_r, theta_l or X_F, Y_F, phi")
                 + (f"; missing {', '.join(missing)}" if missing else "")
                 + (f"; unknown {', '.join(unknown)}" if unknown else "")
             )
         wheels = base = None
-        if not L.fixed_base:
+        if not lay.fixed_base:
             has_w = {"theta_r", "theta_l"} <= col.keys()
             has_b = {"X_F", "Y_F", "phi"} <= col.keys()
             if has_w == has_b:
@@ -170,10 +170,10 @@ class PrescribedResult:
 
 
 def _check_motion_fits(motion: PrescribedMotion, model: Model) -> None:
-    L = model.layout
-    if np.shape(motion.joints)[0] != L.n_links:
-        raise InputError(f"prescribed motion: joints has {np.shape(motion.joints)[0]} rows, the arm has {L.n_links} joints")
-    if L.fixed_base:
+    lay = model.layout
+    if np.shape(motion.joints)[0] != lay.n_links:
+        raise InputError(f"prescribed motion: joints has {np.shape(motion.joints)[0]} rows, the arm has {lay.n_links} joints")
+    if lay.fixed_base:
         if motion.wheels is not None or motion.base_path is not None:
             raise InputError("prescribed motion: a fixed base takes neither wheel angles nor a base path")
         return
@@ -187,10 +187,10 @@ def _check_motion_fits(motion: PrescribedMotion, model: Model) -> None:
 
 def _splines(motion: PrescribedMotion, model: Model):
     """Cubic splines of the actuated rates' sources; returns callables for q_a, v_a, a_a."""
-    L = model.layout
+    lay = model.layout
     t = motion.t
     joint_sp = CubicSpline(t, motion.joints, axis=1)
-    if L.fixed_base:
+    if lay.fixed_base:
         def actuated(tt):
             return joint_sp(tt), joint_sp(tt, 1), joint_sp(tt, 2)
         return actuated, 0.0
@@ -264,32 +264,32 @@ def simulate_prescribed(
     method, rtol, atol, n_out
         Integrator, tolerances and number of output times.
     """
-    L = model.layout
+    lay = model.layout
     p = model.default_payload if payload is None else np.asarray(payload, dtype=float)
     if p.shape != (2,) or not np.all(np.isfinite(p)) or np.any(p < 0):
         raise InputError(f"payload = {p.tolist()} (kg, kg·m²): must be two finite values >= 0")
     _check_motion_fits(motion, model)
     actuated, slip = _splines(motion, model)
-    nb = L.n_base + L.n_wheels  # integrated base pose and wheel angles
-    nf = L.n_flex
+    nb = lay.n_base + lay.n_wheels  # integrated base pose and wheel angles
+    nf = lay.n_flex
     z0 = np.zeros(nb + 2 * nf)
-    if not L.fixed_base:
+    if not lay.fixed_base:
         if motion.base_path is not None:
             z0[0:3] = motion.base_path[:, 0]
         elif base_start is not None:
             z0[0:3] = base_start
         if motion.wheels is not None:
             z0[3:5] = motion.wheels[:, 0]
-    fa, ff = L.v_actuated, L.v_flex
+    fa, ff = lay.v_actuated, lay.v_flex
     M_fn, h_fn, B_fn = model.functions.mass_matrix, model.functions.bias, model.functions.B
 
     def assemble(t, z):
         qa, va, aa = actuated(t)
-        q = np.zeros(L.nq)
-        v = np.zeros(L.nv)
+        q = np.zeros(lay.nq)
+        v = np.zeros(lay.nv)
         q[:nb] = z[:nb]
-        q[L.q_joints] = qa[L.n_wheels :]
-        q[L.q_flex] = z[nb : nb + nf]
+        q[lay.q_joints] = qa[lay.n_wheels :]
+        q[lay.q_flex] = z[nb : nb + nf]
         v[fa] = va
         v[ff] = z[nb + nf :]
         return q, v, aa
@@ -315,22 +315,22 @@ def simulate_prescribed(
     t_out = np.linspace(motion.t[0], motion.t[-1], n_out)
     sol = solve_ivp(rhs, (motion.t[0], motion.t[-1]), z0, method=method.value, t_eval=t_out, rtol=rtol, atol=atol)
     ok = sol.status == 0 and np.all(np.isfinite(sol.y))
-    X = np.zeros((L.nx, sol.t.size))
-    U = np.zeros((L.nu, sol.t.size))
+    X = np.zeros((lay.nx, sol.t.size))
+    U = np.zeros((lay.nu, sol.t.size))
     for k, t in enumerate(sol.t):
         q, v, aa, af, M, h = accelerations(t, sol.y[:, k])
         X[:, k] = np.concatenate([q, v])
         U[:, k] = M[fa, fa] @ aa + M[fa, ff] @ af - h[fa]
-    defl = np.zeros((L.n_links, sol.t.size))
+    defl = np.zeros((lay.n_links, sol.t.size))
     for i, link in enumerate(model.params.links):
         if link.n_modes:
-            defl[i] = X[L.q_link_flex(i)].T @ link.basis.shape(link.length)[:, 0]
-    rigid_q = X[: L.nq].copy()
-    rigid_q[L.q_flex] = 0.0
-    dev = np.linalg.norm(model.tip(X[: L.nq]) - model.tip(rigid_q), axis=0) if sol.t.size else np.zeros(0)
+            defl[i] = X[lay.q_link_flex(i)].T @ link.basis.shape(link.length)[:, 0]
+    rigid_q = X[: lay.nq].copy()
+    rigid_q[lay.q_flex] = 0.0
+    dev = np.linalg.norm(model.tip(X[: lay.nq]) - model.tip(rigid_q), axis=0) if sol.t.size else np.zeros(0)
     return PrescribedResult(
         t=sol.t, x=X, u=U, tip_deflection=defl, tip_deviation=np.atleast_1d(dev), lateral_slip=slip,
         status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,
         message=str(sol.message) if ok else f"integration failed: {sol.message}",
-        wall_time_s=time.perf_counter() - start, payload=p, x_names=L.x_names, u_names=L.u_names,
+        wall_time_s=time.perf_counter() - start, payload=p, x_names=lay.x_names, u_names=lay.u_names,
     )

@@ -208,10 +208,10 @@ def simulate(
     SimulationResult
         ``status`` FAILED (with solve_ivp's message) if integration stopped early.
     """
-    L = model.layout
+    lay = model.layout
     x0 = np.asarray(x0, dtype=float)
-    if x0.shape != (L.nx,):
-        raise InputError(f"x0 has shape {x0.shape}: must be ({L.nx},)")
+    if x0.shape != (lay.nx,):
+        raise InputError(f"x0 has shape {x0.shape}: must be ({lay.nx},)")
     if not np.all(np.isfinite(x0)):
         raise InputError("x0 contains NaN or Inf")
     if not (np.isfinite(t_final) and t_final > 0):
@@ -220,7 +220,7 @@ def simulate(
     if p.shape != (2,) or not np.all(np.isfinite(p)) or np.any(p < 0):
         raise InputError(f"payload = {p.tolist()} (kg, kg·m²): must be two finite values >= 0")
     if torques is None:
-        zero = np.zeros(L.nu)
+        zero = np.zeros(lay.nu)
 
         def u_of_t(t):
             return zero
@@ -228,8 +228,8 @@ def simulate(
     else:
         u_of_t = torques
     u_test = np.asarray(u_of_t(0.0), dtype=float)
-    if u_test.shape != (L.nu,):
-        raise InputError(f"torques(t) returns shape {u_test.shape}: must be ({L.nu},)")
+    if u_test.shape != (lay.nu,):
+        raise InputError(f"torques(t) returns shape {u_test.shape}: must be ({lay.nu},)")
     if t_eval is None:
         t_eval = np.linspace(0.0, t_final, n_out)
     t_eval = np.asarray(t_eval, dtype=float)
@@ -250,7 +250,7 @@ def simulate(
             return jac_native(x, u, p)
     else:
         f_fun, jac_fun = model.functions.f, model.functions.jac_f
-    w_sl = slice(L.nq + L.v_actuated.start, L.nq + L.v_actuated.stop)
+    w_sl = lay.x_actuated_speeds
 
     def rhs(t, z):
         x = z[:-1]
@@ -261,7 +261,7 @@ def simulate(
     def jac(t, z):
         x = z[:-1]
         u = np.asarray(u_of_t(t), dtype=float)
-        J = np.zeros((L.nx + 1, L.nx + 1))
+        J = np.zeros((lay.nx + 1, lay.nx + 1))
         J[:-1, :-1] = np.array(jac_fun(x, u, p)[0])
         J[-1, w_sl] = u
         return J
@@ -277,26 +277,26 @@ def simulate(
     t_out = sol.t
     X = sol.y[:-1]
     W = sol.y[-1]
-    U = np.stack([np.asarray(u_of_t(t), dtype=float) for t in t_out], axis=1) if t_out.size else np.zeros((L.nu, 0))
+    U = np.stack([np.asarray(u_of_t(t), dtype=float) for t in t_out], axis=1) if t_out.size else np.zeros((lay.nu, 0))
     T, V = model.energy(X, p) if t_out.size else (np.zeros(0), np.zeros(0))
     T, V = np.atleast_1d(T), np.atleast_1d(V)
     resid = np.zeros(t_out.size)
-    if not L.fixed_base and t_out.size:
+    if not lay.fixed_base and t_out.size:
         h = 1e-5 * t_final  # fourth-order central difference of the dense output
         tc = np.clip(t_out, 2 * h, t_final - 2 * h)
 
         def qs(tt):
-            return sol.sol(tt)[: L.nq]
+            return sol.sol(tt)[: lay.nq]
 
         dq = (qs(tc - 2 * h) - 8 * qs(tc - h) + 8 * qs(tc + h) - qs(tc + 2 * h)) / (12 * h)
-        X_c = sol.sol(tc)[: L.nq]
+        X_c = sol.sol(tc)[: lay.nq]
         resid = np.max(np.abs(model.constraint_residual(X_c, dq)), axis=0)
     return SimulationResult(
         t=t_out, x=X, u=U, kinetic=T, potential=V, energy=T + V, work=W, constraint_residual=resid,
         status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,
         message=str(sol.message) if ok else f"integration failed: {sol.message}",
         method=method, rtol=rtol, atol=atol, n_rhs=int(sol.nfev), n_jac=int(sol.njev),
-        wall_time_s=wall, payload=p, x_names=L.x_names, u_names=L.u_names,
+        wall_time_s=wall, payload=p, x_names=lay.x_names, u_names=lay.u_names,
     )
 
 
@@ -304,9 +304,9 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, rtol, atol, t_eval, 
     """simulate() with SUNDIALS CVODES through CasADi; the torque table becomes a linear interpolant."""
     import casadi as ca
 
-    L = model.layout
+    lay = model.layout
     if torques is None:
-        torques = TorqueTable(np.array([0.0, t_final]), np.zeros((L.nu, 2)))
+        torques = TorqueTable(np.array([0.0, t_final]), np.zeros((lay.nu, 2)))
     if not isinstance(torques, TorqueTable):
         raise InputError("method cvodes: the torques must be a TorqueTable (times and values), not a Python function")
     tt, uu = np.asarray(torques.t, dtype=float), np.asarray(torques.u, dtype=float)
@@ -319,47 +319,47 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, rtol, atol, t_eval, 
         f = compiled_with_derivatives(model.functions.f)
     else:
         f = model.functions.f
-    x = ca.MX.sym("x", L.nx)
+    x = ca.MX.sym("x", lay.nx)
     tau = ca.MX.sym("tau")
     work = ca.MX.sym("work")
     u = ca.interpolant("torques", "linear", [tt], uu.ravel(order="F"))(tau)
     xdot = f(x, u, ca.DM(p))
-    omega = x[L.nq + L.v_actuated.start : L.nq + L.v_actuated.stop]
+    omega = x[lay.x_actuated_speeds]
     dae = {"x": ca.vertcat(x, tau, work), "ode": ca.vertcat(xdot, 1.0, ca.dot(u, omega))}
     grid = t_eval[t_eval > 0.0]
     start = time.perf_counter()
-    ok, message, xs, stats = True, "CVODES reached t_final", np.zeros((L.nx + 2, 0)), {}
+    ok, message, xs, stats = True, "CVODES reached t_final", np.zeros((lay.nx + 2, 0)), {}
     if grid.size:
         try:
             integ = ca.integrator("replay", "cvodes", dae, 0.0, grid,
                                   {"reltol": rtol, "abstol": atol, "max_num_steps": 10_000_000})
-            xs = np.array(integ(x0=np.concatenate([x0, [0.0, 0.0]]))["xf"]).reshape(L.nx + 2, grid.size)
+            xs = np.array(integ(x0=np.concatenate([x0, [0.0, 0.0]]))["xf"]).reshape(lay.nx + 2, grid.size)
             stats = integ.stats()
         except RuntimeError as exc:  # CVODES stopped (too much work, repeated error test failures)
             ok, message = False, f"integration failed: CVODES: {str(exc).splitlines()[-1]}"
     wall = time.perf_counter() - start
     if not ok:
-        X = np.zeros((L.nx, 0))
+        X = np.zeros((lay.nx, 0))
         t_out = np.zeros(0)
         W = np.zeros(0)
     else:
         head = t_eval.size - grid.size
-        X = np.hstack([np.repeat(x0[:, None], head, axis=1), xs[: L.nx]])
+        X = np.hstack([np.repeat(x0[:, None], head, axis=1), xs[: lay.nx]])
         W = np.concatenate([np.zeros(head), xs[-1]])
         t_out = t_eval
         ok = bool(np.all(np.isfinite(X)))
         message = message if ok else "integration failed: CVODES returned NaN or Inf"
-    U = np.stack([torques(t) for t in t_out], axis=1) if t_out.size else np.zeros((L.nu, 0))
+    U = np.stack([torques(t) for t in t_out], axis=1) if t_out.size else np.zeros((lay.nu, 0))
     T, V = model.energy(X, p) if t_out.size else (np.zeros(0), np.zeros(0))
     T, V = np.atleast_1d(T), np.atleast_1d(V)
     resid = np.zeros(t_out.size)
-    if not L.fixed_base and t_out.size:
+    if not lay.fixed_base and t_out.size:
         # dq/dt from the ODE at the output points (no dense output to difference)
-        qdot = np.atleast_2d(model.f(X, U, p))[: L.nq] if t_out.size > 1 else model.f(X[:, 0], U[:, 0], p)[: L.nq, None]
-        resid = np.max(np.abs(model.constraint_residual(X[: L.nq], qdot)), axis=0)
+        qdot = np.atleast_2d(model.f(X, U, p))[: lay.nq] if t_out.size > 1 else model.f(X[:, 0], U[:, 0], p)[: lay.nq, None]
+        resid = np.max(np.abs(model.constraint_residual(X[: lay.nq], qdot)), axis=0)
     return SimulationResult(
         t=t_out, x=X, u=U, kinetic=T, potential=V, energy=T + V, work=W, constraint_residual=resid,
         status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED, message=message,
         method=Integrator.CVODES, rtol=rtol, atol=atol, n_rhs=int(stats.get("nfevals", 0)),
-        n_jac=int(stats.get("nlinsetups", 0)), wall_time_s=wall, payload=p, x_names=L.x_names, u_names=L.u_names,
+        n_jac=int(stats.get("nlinsetups", 0)), wall_time_s=wall, payload=p, x_names=lay.x_names, u_names=lay.u_names,
     )

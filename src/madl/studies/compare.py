@@ -36,7 +36,7 @@ class ModelRow:
             "touch_kg": self.touch.payload_max_kg,
             "touch_binding_actuator": self.touch.summary()["binding_actuator"],
             "touch_binding_time_s": self.touch.summary()["binding_time_s"],
-            "touch_limited_by": self.touch.notes.get("limited_by"),
+            "touch_status": self.touch.status.value,
             "touch_message": self.touch.message,
             "touch_solves": self.touch.solves,
             "touch_time_s": self.touch.time_s,
@@ -71,7 +71,7 @@ def compare_link_models(
     for lm in link_models:
         model = build_model(config, lm)
         spec = build_spec(model, impose_bounds=False)
-        evaluate = touch_evaluator(spec, "indirect", IndirectOptions(compile=compile))
+        evaluate = touch_evaluator(spec, IndirectOptions(compile=compile))
 
         def report(attempt, n, lm=lm):
             say(f"{lm.value}: touch, {n} solves, last {attempt.payload_kg:.4g} kg at ratio {attempt.max_torque_ratio:.3f}")

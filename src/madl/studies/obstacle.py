@@ -16,8 +16,8 @@ from typing import Callable
 from madl.config.schema import LinkModel, RobotConfig
 from madl.errors import ConfigError
 from madl.model.model import Model, build_model
-from madl.ocp.direct import DirectOptions
-from madl.ocp.indirect import IndirectOptions
+from madl.ocp.method import Method
+from madl.ocp.solve import options_for
 from madl.ocp.problem import build_spec
 from madl.payload import PayloadResult, default_max_jump, search_bisection, touch_evaluator
 
@@ -50,9 +50,9 @@ class ObstacleRow:
         }
 
 
-def _touch(spec, method, compile, e, progress, label):
-    options = IndirectOptions(compile=compile) if method == "indirect" else DirectOptions(compile=compile)
-    return search_bisection(touch_evaluator(spec, method, options), e=e, max_jump=default_max_jump(spec.model),
+def _touch(spec, method: Method, compile, e, progress, label):
+    options = options_for(method, compile=compile)
+    return search_bisection(touch_evaluator(spec, options), e=e, max_jump=default_max_jump(spec.model),
                             progress=(lambda a, n: progress(f"{label}: {n} solves, last {a.payload_kg:.4g} kg "
                                                             f"at ratio {a.max_torque_ratio:.3f}")))
 
@@ -67,8 +67,8 @@ def obstacle_study(config: RobotConfig, link_models: list[LinkModel], *, e: floa
     for lm in link_models:
         model = build_model(config, lm)
         spec = build_spec(model, impose_bounds=False)
-        without = _touch(spec.with_avoidance(None), "indirect", compile, e, say, f"{lm.value}, no obstacle")
-        with_obs = _touch(spec, "indirect", compile, e, say, f"{lm.value}, with the obstacle")
+        without = _touch(spec.with_avoidance(None), Method.INDIRECT, compile, e, say, f"{lm.value}, no obstacle")
+        with_obs = _touch(spec, Method.INDIRECT, compile, e, say, f"{lm.value}, with the obstacle")
         rows.append(ObstacleRow(lm.value, model, without, with_obs))
     return rows
 
@@ -97,7 +97,7 @@ def potential_sweep(config: RobotConfig, *, etas=(1e-3, 1e-2, 1e-1, 1.0), rho0s=
         for eta in etas:
             for rho0 in rho0s:
                 av = dataclasses.replace(spec.avoidance, eta=eta, rho0=rho0, base_footprint=(base == "footprint"))
-                res = _touch(spec.with_avoidance(av), "direct", compile, e, say, f"sweep {base}, eta {eta:g}, rho0 {rho0:g}")
+                res = _touch(spec.with_avoidance(av), Method.DIRECT, compile, e, say, f"sweep {base}, eta {eta:g}, rho0 {rho0:g}")
                 clear = None if res.trajectory is None else res.trajectory.clearance
                 rows.append(SweepRow(base, eta, rho0, res.payload_max_kg, res.summary()["binding_actuator"],
                                      None if clear is None else clear["min_clearance_m"], res.message))

@@ -30,7 +30,7 @@ from madl.errors import InputError
 from madl.model.model import Model, build_model
 from madl.ocp.indirect import IndirectOptions, solve_indirect
 from madl.ocp.problem import CostWeights, OcpSpec, build_spec
-from madl.ocp.solution import Trajectory
+from madl.ocp.result import Trajectory
 from madl.plots.trajectory import tip_deflections
 
 __all__ = ["VibrationMeasures", "VibrationRow", "flexural_energy", "vibration_measures", "vibration_study",
@@ -62,23 +62,23 @@ def flexural_energy(model: Model, x: np.ndarray, payload: np.ndarray) -> np.ndar
     rates is left out: E_f is the energy the links would keep if the rigid
     motion stopped.
     """
-    L = model.layout
+    lay = model.layout
     x = np.atleast_2d(np.asarray(x, dtype=float).T).T
-    if L.n_flex == 0:
+    if lay.n_flex == 0:
         return np.zeros(x.shape[1])
-    q, v = x[: L.nq], x[L.nq :]
+    q, v = x[: lay.nq], x[lay.nq :]
     M = model.mass_matrix(q, payload)
-    fv = L.v_flex
+    fv = lay.v_flex
     vf = v[fv]
     if x.shape[1] == 1:
-        Mff = np.asarray(M).reshape(L.nv, L.nv)[fv, fv][:, :, None]
+        Mff = np.asarray(M).reshape(lay.nv, lay.nv)[fv, fv][:, :, None]
     else:  # CasADi map: columns of M stacked horizontally -> (nv, nv, N)
-        Mff = M.reshape(L.nv, x.shape[1], L.nv).transpose(0, 2, 1)[fv, fv]
+        Mff = M.reshape(lay.nv, x.shape[1], lay.nv).transpose(0, 2, 1)[fv, fv]
     kinetic = 0.5 * np.einsum("in,ijn,jn->n", vf, Mff, vf)
     strain = np.zeros(x.shape[1])
     for i, link in enumerate(model.params.links):
         if link.n_modes:
-            qf = x[L.q_link_flex(i)]
+            qf = x[lay.q_link_flex(i)]
             strain += 0.5 * np.einsum("in,ij,jn->n", qf, np.asarray(link.basis.stiffness), qf)
     return kinetic + strain
 
@@ -102,8 +102,8 @@ def vibration_measures(model: Model, traj: Trajectory, after_s: float = 0.5, com
                     payload=traj.payload, t_eval=t_after, rtol=1e-8, atol=1e-10, compile=compile)
     if not free.success:
         raise InputError(f"free response after tf: the simulation failed ({free.message})")
-    L = model.layout
-    amp = [float(np.max(np.abs(free.x[L.q_link_flex(i)].sum(axis=0)))) if link.n_modes else 0.0
+    lay = model.layout
+    amp = [float(np.max(np.abs(free.x[lay.q_link_flex(i)].sum(axis=0)))) if link.n_modes else 0.0
            for i, link in enumerate(model.params.links)]
     return VibrationMeasures(
         effort=0.5 * float(np.trapezoid(np.sum(traj.u**2, axis=0), traj.t)),

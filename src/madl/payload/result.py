@@ -1,0 +1,182 @@
+"""What a payload search returns: one :class:`Attempt` per payload tried, and the :class:`PayloadResult`.
+
+Both carry a status enum, as a Trajectory does; prose stays in ``message``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+from madl.io.jsonio import jsonable
+from madl.ocp.result import SolveStatus, Trajectory
+
+__all__ = ["Criterion", "SearchMethod", "PayloadStatus", "SeedRoute", "Attempt", "PayloadResult", "RATIO_TOLERANCE"]
+
+# a hard-bounded NLP meets its bounds to IPOPT's tolerance, not exactly
+RATIO_TOLERANCE = 1e-6
+
+
+class Criterion(enum.Enum):
+    """What "allowable" means (docs/theory.md, "which to use")."""
+
+    TOUCH = "touch"  # the paper's: the unbounded optimum of the cost stays inside the envelopes
+    FEASIBLE = "feasible"  # some trajectory stays inside the envelopes (one NLP, m_p a variable)
+
+
+class SearchMethod(enum.Enum):
+    TWO_STAGE = "two-stage"  # the paper's Fig. 3
+    BISECTION = "bisection"  # bracketing, then regula falsi with a bisection safeguard
+    NLP = "nlp"  # the feasible criterion: one NLP with m_p as a variable
+
+
+class PayloadStatus(enum.Enum):
+    """How a search ended."""
+
+    BOUND = "bound"  # a motor bound sets the maximum: the MADL
+    M_MAX = "m_max"  # still allowed at the largest payload considered: the MADL is at least m_max
+    FAILED_SOLVE = "failed_solve"  # a trajectory solve failed just above: only a lower bound of the MADL
+    NONE_ALLOWED = "none_allowed"  # even the smallest payload is not allowed (or its solve failed)
+    NLP_FAILED = "nlp_failed"  # feasible: the maximum-payload NLP or its polishing solve failed
+
+    @property
+    def success(self) -> bool:
+        return self in (PayloadStatus.BOUND, PayloadStatus.M_MAX)
+
+
+class SeedRoute(enum.Enum):
+    """Where the solve that decided an attempt started from."""
+
+    DEFAULT = "default_seed"  # the solver's own default (no converged neighbour yet)
+    WARM = "warm_start"  # the nearest converged payload's trajectory
+    CONTINUATION = "continuation"  # substeps in the payload from the nearest converged one
+    DEFAULT_AFTER_FAILURES = "default_seed_after_failures"  # the default seed, after the warm start and continuation failed
+    NLP = "nlp"  # the feasible NLP, m_p a variable
+    POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One payload tried: the solve that decided it, and its verdict.
+
+    Attributes
+    ----------
+    status
+        The verdict of that solve (:class:`~madl.ocp.result.SolveStatus`).
+    max_torque_ratio
+        Largest |u + K2·ω|/K1 of the trajectory; inf when the solve did not succeed.
+    n_solves, solve_time_s
+        Trajectory solves this attempt took (continuation substeps, retries) and their time.
+    continued_from_kg
+        The converged payload it was warm-started or continued from.
+    """
+
+    payload_kg: float
+    status: SolveStatus
+    route: SeedRoute
+    max_torque_ratio: float
+    binding_actuator: str | None = None
+    binding_time_s: float | None = None
+    cost: float = float("nan")
+    solve_time_s: float = 0.0
+    n_solves: int = 1
+    continued_from_kg: float | None = None
+    trajectory: Trajectory | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def converged(self) -> bool:
+        """The solve succeeded (converged, replayed to the goal, collision-free)."""
+        return self.status is SolveStatus.SUCCESS
+
+    @property
+    def allowed(self) -> bool:
+        return self.converged and self.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
+
+    @classmethod
+    def of(cls, payload_kg: float, traj: Trajectory, route: SeedRoute, *, n_solves: int = 1,
+           solve_time_s: float | None = None, continued_from_kg: float | None = None) -> "Attempt":
+        """The attempt decided by ``traj``."""
+        ratio = traj.max_torque_ratio if traj.success and traj.max_torque_ratio is not None else math.inf
+        return cls(payload_kg=float(payload_kg), status=traj.status, route=route, max_torque_ratio=float(ratio),
+                   binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s, cost=traj.cost,
+                   solve_time_s=traj.solve_time_s if solve_time_s is None else solve_time_s, n_solves=n_solves,
+                   continued_from_kg=continued_from_kg, trajectory=traj)
+
+    def summary(self) -> dict:
+        return jsonable({"payload_kg": self.payload_kg, "status": self.status, "route": self.route,
+                         "converged": self.converged, "allowed": self.allowed, "max_torque_ratio": self.max_torque_ratio,
+                         "cost": self.cost, "binding_actuator": self.binding_actuator,
+                         "binding_time_s": self.binding_time_s, "n_solves": self.n_solves,
+                         "solve_time_s": self.solve_time_s, "continued_from_kg": self.continued_from_kg})
+
+
+@dataclass(frozen=True)
+class PayloadResult:
+    """The maximum payload and how it was found.
+
+    Attributes
+    ----------
+    payload_max_kg
+        Largest allowed payload found (None when none is allowed or the NLP failed).
+    status
+        How the search ended; ``success`` only for a bound (or m_max).
+    attempts
+        Every payload tried, in order.
+    trajectory
+        The trajectory at ``payload_max_kg``.
+    failed_at_kg
+        With ``FAILED_SOLVE``: the payload whose solve failed.
+    nlp_payload_kg
+        Feasible criterion: the NLP's own m_p (before the polishing margin).
+    """
+
+    payload_max_kg: float | None
+    criterion: Criterion
+    search: SearchMethod
+    accuracy_kg: float
+    attempts: list[Attempt]
+    time_s: float
+    status: PayloadStatus
+    message: str
+    trajectory: Trajectory | None = None
+    failed_at_kg: float | None = None
+    max_jump_kg: float | None = None
+    nlp_payload_kg: float | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.status.success
+
+    @property
+    def solves(self) -> int:
+        """Trajectory solves, counting continuation substeps and retries."""
+        return sum(a.n_solves for a in self.attempts)
+
+    @property
+    def best(self) -> Attempt | None:
+        allowed = [a for a in self.attempts if a.allowed]
+        return max(allowed, key=lambda a: a.payload_kg) if allowed else None
+
+    def summary(self) -> dict:
+        best = self.best
+        return jsonable({
+            "payload_max_kg": self.payload_max_kg,
+            "status": self.status,
+            "success": self.success,
+            "criterion": self.criterion,
+            "search": self.search,
+            "accuracy_kg": self.accuracy_kg,
+            "binding_actuator": None if best is None else best.binding_actuator,
+            "binding_time_s": None if best is None else best.binding_time_s,
+            "max_torque_ratio": None if best is None else best.max_torque_ratio,
+            "failed_at_kg": self.failed_at_kg,
+            "max_jump_kg": self.max_jump_kg,
+            "nlp_payload_kg": self.nlp_payload_kg,
+            "basis_payload_kg": None if self.trajectory is None else self.trajectory.basis_payload_kg,
+            "solves": self.solves,
+            "payloads_tried": len(self.attempts),
+            "time_s": self.time_s,
+            "message": self.message,
+            "attempts": [a.summary() for a in self.attempts],
+        })

@@ -1,0 +1,160 @@
+"""``find_madl``: the whole maximum-payload study of one problem, as ``madl payload`` runs it.
+
+It chooses the search for the criterion, the feasible NLP's seed
+(:func:`feasible_seed`, the one place that choice is made), and optionally a
+scan of the largest torque ratio over a grid of payloads first. The command
+line only parses, calls this, prints and writes the folder
+(:func:`madl.io.folders.write_payload_folder`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from madl.errors import InputError
+from madl.io.jsonio import jsonable
+from madl.ocp.method import Method
+from madl.ocp.problem import OcpSpec
+from madl.ocp.result import Trajectory
+from madl.payload.feasible import max_feasible_payload
+from madl.payload.result import Attempt, Criterion, PayloadResult, SearchMethod
+from madl.payload.search import default_max_jump, search_bisection, search_two_stage, touch_evaluator
+
+__all__ = ["PayloadStudy", "find_madl", "feasible_seed", "TOUCH_NOTE"]
+
+TOUCH_NOTE = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without the bounds, "
+              "is what must stay inside them")
+
+
+@dataclass(frozen=True)
+class PayloadStudy:
+    """A maximum-payload study: the search's result, the scan before it, the feasible NLP's seed."""
+
+    spec: OcpSpec
+    result: PayloadResult
+    scan: list[Attempt] = field(default_factory=list)
+    seed: Trajectory | None = field(default=None, repr=False)
+    seed_note: str | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.result.success
+
+    def summary(self) -> dict:
+        """JSON-ready: the result's summary with the problem's description, the seed and the scan."""
+        spec, res = self.spec, self.result
+        out = res.summary()
+        cfg = spec.model.config
+        out.update({"config": cfg.name if cfg is not None else None, "link_model": spec.model.link_model.value,
+                    "cost_preset": spec.weights.preset})
+        if spec.avoidance is not None:
+            clear = None if res.trajectory is None else res.trajectory.clearance
+            out.update({"avoidance": spec.avoidance.method.value,
+                        "min_clearance_m": None if clear is None else clear["min_clearance_m"], "clearance": clear})
+        if res.criterion is Criterion.FEASIBLE:
+            out["nlp_seed"] = self.seed_note
+        else:
+            out["note"] = TOUCH_NOTE
+        if self.scan:
+            out["scan"] = [{"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged}
+                           for a in self.scan]
+        return jsonable(out)
+
+
+def feasible_seed(spec: OcpSpec, compile: bool = True, known: list[Attempt] | tuple = ()) -> tuple[Trajectory | None, str]:
+    """The start of the feasible NLP: the unbounded optimum of the task at the spec's payload.
+
+    Measured on rigid case 1: from this seed the NLP finds 24.30 kg, from the
+    touch trajectory or a straight line 21.27 kg (both replay to the goal; the
+    NLP is local). With hard clearance constraints the seed is a direct solve
+    (the indirect method cannot impose them). A converged unbounded solve at
+    that payload among ``known`` (e.g. a touch search's first attempt) is
+    reused instead of solving again.
+
+    Returns
+    -------
+    (trajectory or None, a one-line note of where the seed came from)
+    """
+    from madl.ocp.solve import options_for, solve
+
+    m = float(spec.payload[0])
+    for a in known:
+        if a.converged and a.trajectory is not None and abs(a.payload_kg - m) <= 1e-12 and not a.trajectory.bounds_imposed:
+            traj = a.trajectory
+            return traj, f"unbounded {traj.method.value} optimum at {m:g} kg"
+    hard = spec.avoidance is not None and not spec.potential_active
+    method = Method.DIRECT if hard else Method.INDIRECT
+    traj = solve(spec.with_bounds(False), options_for(method, compile=compile), raise_on_failure=False)
+    if traj.success:
+        return traj, f"unbounded {method.value} optimum at {m:g} kg"
+    return None, f"straight line (the unbounded {method.value} solve at {m:g} kg did not converge: {traj.status.value})"
+
+
+def find_madl(
+    spec: OcpSpec,
+    criterion: Criterion = Criterion.TOUCH,
+    *,
+    search: SearchMethod = SearchMethod.BISECTION,
+    method: Method = Method.INDIRECT,
+    m_min: float = 0.5,
+    step: float = 1.0,
+    e: float = 0.1,
+    m_max: float = 200.0,
+    max_jump: float | None = None,
+    scan: int = 0,
+    scan_max: float = 10.0,
+    compile: bool = True,
+    intervals: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> PayloadStudy:
+    """The maximum allowable dynamic load of ``spec``'s task.
+
+    Parameters
+    ----------
+    criterion
+        TOUCH (the paper's) or FEASIBLE (one NLP with m_p as a variable).
+    search, method
+        Touch: the search (two-stage or bisection) and the trajectory solver.
+    m_min, step, e, m_max
+        Smallest payload, first step, accuracy and largest payload [kg].
+    max_jump
+        Touch: largest payload change of a warm start [kg]; default
+        :func:`~madl.payload.search.default_max_jump`.
+    scan, scan_max
+        Touch: first solve ``scan`` payloads evenly from m_min to scan_max
+        [kg] (0: no scan), for a plot of the largest torque ratio.
+    """
+    from madl.ocp.solve import options_for
+
+    say = progress or (lambda text: None)
+    if not isinstance(criterion, Criterion):
+        raise InputError(f"criterion = {criterion!r}: must be a madl.payload.Criterion (touch or feasible)")
+    if criterion is Criterion.TOUCH and search is SearchMethod.NLP:
+        raise InputError("search = nlp: only the feasible criterion is one NLP; use two-stage or bisection for touch")
+    if scan and not (np.isfinite(scan_max) and scan_max > m_min):
+        raise InputError(f"scan_max = {scan_max} kg: must be > m_min = {m_min} kg")
+
+    def report(attempt: Attempt, n: int) -> None:
+        say(f"{criterion.value}: {n} solves; last {attempt.payload_kg:.4g} kg, torque ratio "
+            f"{attempt.max_torque_ratio:.3f}" + ("" if attempt.converged else f" ({attempt.status.value})"))
+
+    if criterion is Criterion.FEASIBLE:
+        say("feasible: seeding from the unbounded optimum at the configured payload")
+        seed, note = feasible_seed(spec, compile)
+        say("feasible: maximising the payload in one NLP")
+        result = max_feasible_payload(spec, options_for(Method.DIRECT, compile=compile, intervals=intervals),
+                                      m_max=m_max, guess=seed)
+        return PayloadStudy(spec, result, seed=seed, seed_note=note)
+    evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals))
+    scanned: list[Attempt] = []
+    for m in np.linspace(m_min, scan_max, scan) if scan else ():
+        attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)
+        scanned.append(attempt)
+        report(attempt, len(scanned))
+    runner = search_two_stage if search is SearchMethod.TWO_STAGE else search_bisection
+    jump = default_max_jump(spec.model) if max_jump is None else max_jump
+    result = runner(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report)
+    return PayloadStudy(spec, result, scan=scanned)
