@@ -29,7 +29,9 @@ import numpy as np
 
 from madl.errors import MadlError
 
-__all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "native", "NativeFunction", "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
+__all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled_with_jacobian", "native",
+           "native_many", "NativeFunction",
+           "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
 
 FLAGS = ("-O1", "-fPIC", "-shared")
 THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
@@ -48,6 +50,21 @@ class CompileStats:
 
 compile_stats = CompileStats()
 _loaded: dict[str, ca.Function] = {}
+# the same Function object asked again: no source to regenerate and hash (that alone took 1.4 s per replay of
+# the one-mode model); the entry keeps the Function alive so that its id is not reused
+_by_identity: dict[tuple, tuple[ca.Function, object]] = {}
+
+
+def _remembered(kind: str, fn: ca.Function, build):
+    key = (kind, id(fn))
+    hit = _by_identity.get(key)
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    result = build()
+    if len(_by_identity) > 256:
+        _by_identity.clear()
+    _by_identity[key] = (fn, result)
+    return result
 
 
 def cache_dir() -> Path:
@@ -130,11 +147,34 @@ def compiled_with_derivatives(fn: ca.Function) -> ca.Function:
     if compiler_available() is None:
         tell_uncompiled()
         return fn
-    source = _source(fn, fn.jacobian(), fn.reverse(1), fn.reverse(1).jacobian(), fn.forward(1))
-    memo = "derivs:" + hashlib.sha256(source).hexdigest()
-    if memo not in _loaded:
-        _loaded[memo] = ca.external(fn.name(), str(compile_source(f"{fn.name()}_with_derivatives", source)))
-    return _loaded[memo]
+
+    def build():
+        source = _source(fn, fn.jacobian(), fn.reverse(1), fn.reverse(1).jacobian(), fn.forward(1))
+        memo = "derivs:" + hashlib.sha256(source).hexdigest()
+        if memo not in _loaded:
+            _loaded[memo] = ca.external(fn.name(), str(compile_source(f"{fn.name()}_with_derivatives", source)))
+        return _loaded[memo]
+
+    return _remembered("derivatives", fn, build)
+
+
+def compiled_with_jacobian(fn: ca.Function) -> ca.Function:
+    """``fn`` compiled together with its Jacobian only: what an implicit integrator (CVODES) needs.
+
+    Smaller than :func:`compiled_with_derivatives` (no Hessian), so it compiles much faster.
+    """
+    if compiler_available() is None:
+        tell_uncompiled()
+        return fn
+
+    def build():
+        source = _source(fn, fn.jacobian())
+        memo = "jacobian:" + hashlib.sha256(source).hexdigest()
+        if memo not in _loaded:
+            _loaded[memo] = ca.external(fn.name(), str(compile_source(f"{fn.name()}_with_jacobian", source)))
+        return _loaded[memo]
+
+    return _remembered("jacobian", fn, build)
 
 
 class NativeFunction:
@@ -146,7 +186,7 @@ class NativeFunction:
     of the Function's output shapes.
     """
 
-    def __init__(self, fn: ca.Function, library: Path):
+    def __init__(self, fn: ca.Function, library: Path, parallel: bool | None = None):
         self.name = fn.name()
         self._lib = ctypes.CDLL(str(library))
         self._fn = getattr(self._lib, self.name)
@@ -162,7 +202,7 @@ class NativeFunction:
         self._iw = np.zeros(max(n_iw, 1), dtype=np.int64 if int_t is ctypes.c_int64 else np.int32)
         self._w = np.zeros(max(n_w, 1))
         # threads pay off only when one evaluation takes much longer than the Python loop step
-        self._heavy = fn.n_instructions() > 100_000 if hasattr(fn, "n_instructions") else False
+        self._heavy = parallel if parallel is not None else (fn.is_a("SXFunction") and fn.n_instructions() > 100_000)
         self._in_shapes = [fn.size_in(i) for i in range(fn.n_in())]
         self._out_shapes = [fn.size_out(i) for i in range(fn.n_out())]
         self._keep = []
@@ -248,22 +288,45 @@ def _dense_outputs(fn: ca.Function) -> ca.Function:
     return ca.Function(fn.name(), args, [ca.densify(o) for o in outs], fn.name_in(), fn.name_out())
 
 
-def native(fn: ca.Function):
+def native(fn: ca.Function, parallel: bool | None = None):
     """``fn`` compiled and wrapped for cheap single-point calls.
 
     Returns a callable taking NumPy arrays and returning a list of dense
     arrays; without a compiler, a wrapper of the uncompiled Function with the
-    same interface (and the user told once).
+    same interface (and the user told once). ``parallel``: evaluate many
+    points (``columns``) on all cores (default: for large SX functions).
     """
     if compiler_available() is None:
         tell_uncompiled()
         return lambda *a: [np.array(o) for o in (lambda r: r if isinstance(r, (list, tuple)) else [r])(fn(*a))]
-    dense = _dense_outputs(fn)
-    source = _source(dense)
-    memo = "native:" + hashlib.sha256(source).hexdigest()
-    if memo not in _loaded:
-        _loaded[memo] = NativeFunction(dense, compile_source(dense.name(), source))
-    return _loaded[memo]
+    return native_many([fn], [parallel])[0]
+
+
+def native_many(fns: list[ca.Function], parallel: list[bool | None] | None = None) -> list:
+    """Several Functions compiled at once, each into its own library, the compiles run side by side.
+
+    gcc compiles one file on one core, so the libraries of a model (its
+    right-hand side, Jacobian, control law) are compiled in parallel threads
+    (each a separate gcc process); cached ones load at once.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    parallel = parallel or [True] * len(fns)
+    known = [_by_identity.get(("native", id(fn))) for fn in fns]
+    if all(k is not None and k[0] is fn for k, fn in zip(known, fns)):
+        return [k[1] for k in known]
+    dense = [_dense_outputs(fn) for fn in fns]
+    sources = [_source(d) for d in dense]
+    memos = ["native:" + hashlib.sha256(src).hexdigest() for src in sources]
+    todo = [k for k, memo in enumerate(memos) if memo not in _loaded]
+    if todo:
+        with ThreadPoolExecutor(max_workers=max(1, min(len(todo), THREADS))) as pool:
+            libraries = list(pool.map(lambda k: compile_source(dense[k].name(), sources[k]), todo))
+        for k, library in zip(todo, libraries):
+            _loaded[memos[k]] = NativeFunction(dense[k], library, parallel[k])
+    for fn, memo in zip(fns, memos):
+        _by_identity[("native", id(fn))] = (fn, _loaded[memo])
+    return [_loaded[memo] for memo in memos]
 
 
 def compiled(fn: ca.Function) -> ca.Function:
@@ -282,12 +345,11 @@ def compiled(fn: ca.Function) -> ca.Function:
     if compiler_available() is None:
         tell_uncompiled()
         return fn
-    name = fn.name()
-    source = _source(fn)
-    memo = hashlib.sha256(source).hexdigest()
-    if memo in _loaded:
+    def build():
+        source = _source(fn)
+        memo = hashlib.sha256(source).hexdigest()
+        if memo not in _loaded:
+            _loaded[memo] = ca.external(fn.name(), str(compile_source(fn.name(), source)))
         return _loaded[memo]
-    target = compile_source(name, source)
-    ext = ca.external(name, str(target))
-    _loaded[memo] = ext
-    return ext
+
+    return _remembered("compiled", fn, build)

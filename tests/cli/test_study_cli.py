@@ -16,8 +16,10 @@ runner = CliRunner()
 
 
 def test_compare_rigid_and_linear_links(tmp_path):
+    # EI = 120 N·m²: the linear model's touch search ends on a bound (at EI = 60 the smooth extremal's
+    # branch ends near 1.37 kg, below the bound: a case for tests/payload/test_branches.py)
     cfg = tmp_path / "link.json"
-    cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0, modes=1, EI=60.0)))
+    cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0, modes=1, EI=120.0)))
     out = tmp_path / "cmp"
     res = runner.invoke(app, ["compare", str(cfg), "--link-models", "rigid,linear", "--accuracy", "0.02",
                               "--no-compile", "--json", "--out", str(out)])

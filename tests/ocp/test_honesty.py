@@ -75,11 +75,10 @@ def test_free_end_effector_goal_meets_transversality_and_both_solvers_agree():
     np.testing.assert_allclose(model.tip(ind.x[: model.layout.nq, -1]), [0.2, 1.4], atol=1e-6)
     np.testing.assert_allclose(ind.cost, direct.cost, rtol=1e-5)
     # λ_q(tf) = J_tipᵀ ν: the costates of the joint angles lie in the range of J_tipᵀ
-    from madl.ocp.indirect import _nu_guess, hamiltonian_functions
+    from madl.ocp.indirect.solver import boundary_functions, nu_guess
 
-    fns = hamiltonian_functions(spec, bounded=False, compile=False)
     y_end = np.concatenate([ind.x[:, -1], ind.lam[:, -1]])
-    nu = _nu_guess(spec, fns, y_end)
+    nu = nu_guess(spec, boundary_functions(spec), y_end)
     h = 1e-6
     q = ind.x[: model.layout.nq, -1]
     J = np.column_stack([(model.tip(q + h * e) - model.tip(q - h * e)) / (2 * h) for e in np.eye(q.size)])
@@ -129,9 +128,9 @@ def test_trajectory_round_trips_through_its_folder(tmp_path):
 
 def test_a_warm_start_that_leaves_newtons_basin_fails_on_a_capped_mesh_and_says_so():
     """Three-link arm, rigid, equal effort weights: from the 1.5 kg optimum, 3.5 kg does not converge
-    (measured). The failure
-    must be reported (not_converged, solve_bvp's reason) and stop at NODE_GROWTH x the starting mesh
-    instead of the 50,000-node memory limit; the payload searches then fall back on continuation."""
+    (measured). The failure must be reported (not_converged, with the engine's reason: here the damped
+    Newton step that no longer reduces the residual) within NODE_GROWTH x the starting mesh; the
+    payload searches then fall back on continuation, which reaches the same payload."""
     from madl.config.load import config_to_dict, load_config
     from madl.config.schema import LinkModel
     from madl.model.model import build_model
@@ -145,7 +144,7 @@ def test_a_warm_start_that_leaves_newtons_basin_fails_on_a_capped_mesh_and_says_
     assert near.success
     far = solve_indirect(spec.with_payload(3.5), options, guess=near, raise_on_failure=False)
     assert far.status is SolveStatus.NOT_CONVERGED
-    assert "maximum number of mesh nodes" in far.message
+    assert "line search failed" in far.message or "maximum number of mesh nodes" in far.message
     assert far.mesh_intervals + 1 <= NODE_GROWTH * (near.mesh_intervals + 1)
     # the same payload is reachable: the continuation the searches use converges
     steps = near

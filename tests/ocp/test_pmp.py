@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from madl.ocp.direct import DirectOptions, solve_direct
-from madl.ocp.indirect import IndirectOptions, hamiltonian_functions, solve_indirect
+from madl.ocp.indirect import IndirectOptions, solve_indirect, tpbvp_functions
 from madl.ocp.problem import torque_ratio
 from tests.ocp.problems import link_spec, paper_spec
 
@@ -35,10 +35,10 @@ def _fd_gradient(fun, x, step=1e-3):
 @pytest.mark.parametrize("link_model", ["rigid", "nonlinear"])
 def test_costate_equations_match_finite_differences_of_H(link_model):
     spec = paper_spec(link_model, modes=1)
-    fns = hamiltonian_functions(spec, bounded=False, compile=False)
+    fns = tpbvp_functions(spec, bounded=False, compile=False)
     nx = spec.layout.nx
     rng = np.random.default_rng(7)
-    p = spec.payload
+    p = spec.p
     for _ in range(3):
         x = spec.x0 + 0.1 * rng.standard_normal(nx)
         lam = rng.standard_normal(nx)
@@ -58,10 +58,10 @@ def test_costate_equations_match_finite_differences_of_H(link_model):
 
 def test_bounded_costates_use_the_total_gradient_of_the_minimised_hamiltonian():
     spec = paper_spec("rigid", bounds=True)
-    fns = hamiltonian_functions(spec, bounded=True, compile=False)
+    fns = tpbvp_functions(spec, bounded=True, compile=False)
     nx = spec.layout.nx
     rng = np.random.default_rng(3)
-    p = spec.payload
+    p = spec.p
     s = 0.05
     x = spec.x0 + 0.2 * rng.standard_normal(nx)
     lam = 30 * rng.standard_normal(nx)  # large costates: several torques saturated
@@ -85,9 +85,9 @@ def test_dH_du_vanishes_along_the_unbounded_solution():
     spec = link_spec(link_model="nonlinear", modes=1, theta=1.0, tf=0.6)
     traj = solve_indirect(spec, IndirectOptions(compile=False, tol=1e-4))
     assert traj.success, traj.message
-    fns = hamiltonian_functions(spec, bounded=False, compile=False)
+    fns = tpbvp_functions(spec, bounded=False, compile=False)
     m = traj.t.size
-    g = np.array(fns.dH_du.map(m)(traj.x, traj.u, traj.lam, np.tile(spec.payload[:, None], (1, m))))
+    g = np.array(fns.dH_du.map(m)(traj.x, traj.u, traj.lam, np.tile(spec.p[:, None], (1, m))))
     scale = np.max(np.abs(traj.u))
     assert np.max(np.abs(g)) < 1e-9 * scale
 
@@ -110,17 +110,55 @@ def test_bounded_indirect_agrees_with_direct_hard_bounds():
 @pytest.mark.parametrize("bounded", [False, True])
 def test_tpbvp_jacobian_matches_finite_differences_of_the_rhs(bounded):
     spec = paper_spec("nonlinear", modes=1, bounds=bounded)
-    fns = hamiltonian_functions(spec, bounded=bounded, compile=False)
+    fns = tpbvp_functions(spec, bounded=bounded, compile=False)
     nx = spec.layout.nx
     rng = np.random.default_rng(11)
     y = np.concatenate([spec.x0 + 0.05 * rng.standard_normal(nx), rng.standard_normal(nx)])
     s = 0.1
-    J = np.array(fns.ode_jac(y, spec.payload, s))
+    J = np.array(fns.ode_jac(y, spec.p, s))
     step = 1e-6
     fd = np.column_stack([
-        (np.array(fns.ode(y + step * e, spec.payload, s)) - np.array(fns.ode(y - step * e, spec.payload, s))).ravel()
+        (np.array(fns.ode(y + step * e, spec.p, s)) - np.array(fns.ode(y - step * e, spec.p, s))).ravel()
         / (2 * step)
         for e in np.eye(2 * nx)
     ])
     scale = np.max(np.abs(J))
     np.testing.assert_allclose(J, fd, rtol=1e-5, atol=1e-7 * scale)
+
+
+@pytest.mark.parametrize("link_model, modes, bounded", [("rigid", 0, False), ("linear", 1, True),
+                                                        ("nonlinear", 1, False), ("nonlinear", 2, True)])
+def test_tpbvp_without_the_symbolic_inverse_equals_the_explicit_hamiltonian(link_model, modes, bounded):
+    """The TPBVP is built from the Lagrangian's virtual power with numeric solves of the mass matrix
+    (madl.ocp.indirect.tpbvp). A second method: H = L + λᵀ f(x, u*) with the explicit f (its symbolic
+    inverse) and λ̇ = −∇ₓH*, ∂/∂y of it all by CasADi's AD, as the solver was written before."""
+    import casadi as ca
+
+    from madl.ocp.indirect.tpbvp import softplus
+
+    spec = paper_spec(link_model, modes=modes, bounds=bounded, payload=1.3)
+    fns = tpbvp_functions(spec, bounded=bounded, compile=False)
+    lay, model = spec.layout, spec.model
+    nx, nu = lay.nx, lay.nu
+    x, lam, s = ca.SX.sym("x", nx), ca.SX.sym("lam", nx), ca.SX.sym("s")
+    p, u = ca.SX.sym("p", model.parameter_layout.n_p), ca.SX.sym("u", nu)
+    f = model.functions.f
+    H = spec.running_cost_sx(x, u, p) + ca.dot(lam, f(x, u, p))
+    G = ca.substitute(ca.jacobian(f(x, u, p), u), u, ca.DM.zeros(nu))  # f is affine in u
+    law = -ca.mtimes(G.T, lam) / ca.DM(spec.weights.R)
+    if bounded:
+        K1, K2 = ca.DM(spec.bounds.stall_torque), ca.DM(spec.bounds.slope)
+        c = -K2 * spec.omega_sx(x)
+        z = (law - c) / K1
+        law = c + K1 * (s * softplus((z + 1) / s) - s * softplus((z - 1) / s) - 1)
+    rhs = ca.vertcat(ca.substitute(f(x, u, p), u, law), -ca.gradient(ca.substitute(H, u, law), x))
+    y = ca.vertcat(x, lam)
+    ref = ca.Function("reference", [y, p, s], [rhs, ca.jacobian(rhs, y), law])
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        yk = np.concatenate([spec.x0 + 0.2 * rng.standard_normal(nx), 3.0 * rng.standard_normal(nx)])
+        r, J, law_k = (np.array(v) for v in ref(yk, spec.p, 0.05))
+        # round-off only: both are exact; the explicit inverse loses ~1e-12 relative on the stiff modes
+        np.testing.assert_allclose(np.array(fns.ode(yk, spec.p, 0.05)), r, rtol=1e-9, atol=1e-9 * np.max(np.abs(r)))
+        np.testing.assert_allclose(np.array(fns.ode_jac(yk, spec.p, 0.05)), J, rtol=1e-8, atol=1e-9 * np.max(np.abs(J)))
+        np.testing.assert_allclose(np.array(fns.control(yk, spec.p, 0.05)), law_k, rtol=1e-9, atol=1e-9)

@@ -29,7 +29,7 @@ def _affine_evaluator(spec, traj):
     x, t = traj.x, traj.t
     v = x[L.nq :]
     vdot = np.gradient(v, t, axis=1)
-    S = np.array(model.functions.input_matrix(x[: L.nq, 0]))
+    S = model.input_matrix()
 
     def torques(m):
         p = model.payload_vector(m)

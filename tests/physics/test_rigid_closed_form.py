@@ -272,7 +272,7 @@ def test_payload_is_a_symbolic_parameter(model2):
         p = np.array([m_p2, j_p2])
         for th, thd, u in zip(theta, theta_d, tau):
             x = np.concatenate([th, thd])
-            xdot = np.asarray(model2.f(x, u, p=p))
+            xdot = np.asarray(model2.f(x, u, payload=p))
             acc_ref = accel_cf(th, thd, u, m_p=m_p2, j_p=j_p2)
             # same round-off argument as the default-payload dynamics test
             np.testing.assert_allclose(xdot[2:], acc_ref, rtol=1e-10, atol=1e-9)
@@ -282,9 +282,9 @@ def test_payload_is_a_symbolic_parameter(model2):
             assert np.max(np.abs(acc_ref - acc_default)) > 1e-3
             # mass matrix and energy follow the new payload as well (exact, round-off margins)
             np.testing.assert_allclose(
-                np.asarray(model2.mass_matrix(th, p=p)), mass_matrix_cf(th, m_p2, j_p2), rtol=1e-10, atol=1e-12
+                np.asarray(model2.mass_matrix(th, payload=p)), mass_matrix_cf(th, m_p2, j_p2), rtol=1e-10, atol=1e-12
             )
-            T_m, V_m = model2.energy(x, p=p)
+            T_m, V_m = model2.energy(x, payload=p)
             T_r, V_r = energy_cf(th, thd, m_p2, j_p2)
             np.testing.assert_allclose([float(T_m), float(V_m)], [T_r, V_r], rtol=1e-10, atol=1e-11)
 

@@ -52,5 +52,8 @@ RIGID_TOUCH_BRACKET_KG = (7.61086, 7.61586)  # allowed / not allowed neighbours 
 RIGID_TOUCH_E_0_1_KG = 7.581552170802591
 RIGID_TOUCH_E_0_01_KG = 7.61086231990878
 NONLINEAR_1_MODE_TOUCH_KG = 6.68  # e = 0.1, joint 2 binds at 1.88 s with ratio 0.996
-RIGID_FEASIBLE_KG = 24.30  # the NLP's local maximum from the unbounded optimum at 0.5 kg
+RIGID_FEASIBLE_KG = 24.30  # the NLP's local maximum from the unbounded optimum at 0.5 kg (explicit dynamics)
+# the other known local maximum: the same NLP on 400 and 800 intervals, or from a straight-line start; and
+# (measured after issue 13) the implicit transcription from the unbounded optimum, in 27 IPOPT iterations
+RIGID_FEASIBLE_OTHER_KG = 21.27
 CASE3_RIGID_KG = {"without": 15.75, "with": 8.20}

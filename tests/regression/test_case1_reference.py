@@ -72,11 +72,18 @@ def test_rigid_touch_madl_lies_in_the_stored_bracket(e):
 
 
 def test_rigid_feasible_madl_from_the_unbounded_seed():
+    """The NLP is local: from the unbounded optimum the explicit transcription (the reference's, and the
+    default for rigid links) reaches 24.30 kg, the implicit one (the default for flexible links since
+    issue 13) the other known maximum."""
+    from madl.ocp.direct import DirectOptions, Dynamics
+
     spec = _frozen_spec("rigid", 0)
     seed = solve_indirect(spec)
-    res = max_feasible_payload(spec, guess=seed)
-    assert res.success, res.message
-    np.testing.assert_allclose(res.payload_max_kg, ref.RIGID_FEASIBLE_KG, rtol=0, atol=0.01)
+    assert max_feasible_payload(spec, guess=seed).payload_max_kg == pytest.approx(ref.RIGID_FEASIBLE_KG, abs=0.01)
+    for dynamics, want in ((Dynamics.EXPLICIT, ref.RIGID_FEASIBLE_KG), (Dynamics.IMPLICIT, ref.RIGID_FEASIBLE_OTHER_KG)):
+        res = max_feasible_payload(spec, DirectOptions(dynamics=dynamics), guess=seed)
+        assert res.success, res.message
+        np.testing.assert_allclose(res.payload_max_kg, want, rtol=0, atol=0.01)
 
 
 @pytest.mark.slow

@@ -59,8 +59,13 @@ def test_motion_and_payload_errors(rigid):
         simulate(rigid, x0, None, 1.0, t_eval=np.array([0.0, 2.0]))
     with pytest.raises(InputError, match="x0 has shape"):
         simulate(rigid, x0[:-1], None, 1.0)
-    with pytest.raises(InputError, match="payload_mass"):
-        rigid.payload_vector(-2.0)
+    # one payload check, one message, wherever a payload enters
+    for call in (lambda: rigid.payload_vector(-2.0), lambda: rigid.parameters([-2.0, 0.0]),
+                 lambda: simulate(rigid, x0, None, 1.0, payload=np.array([-2.0, 0.0]))):
+        with pytest.raises(InputError, match=r"payload\.mass = -2\.0 kg: must be a finite number >= 0"):
+            call()
+    with pytest.raises(InputError, match=r"payload\.inertia = nan kg·m²: must be a finite number >= 0"):
+        rigid.payload_vector(1.0, float("nan"))
 
 
 def _with_goal(x, y, phi_deg):

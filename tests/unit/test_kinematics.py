@@ -69,7 +69,7 @@ def test_foreshortening_pulls_the_tip_in(link_model, shortening):
     q = np.array([0.0, 0.03, -0.01])
     tip = model.tip(q)
     np.testing.assert_allclose(tip[1], 0.02, rtol=0, atol=1e-15)
-    basis = model.params.links[0].basis
+    basis = model.basis(0)
     S = basis.foreshortening_integrals(1.0)[:, :, 0]
     expected = 1.0 - 0.5 * q[1:] @ S @ q[1:] if shortening else 1.0
     np.testing.assert_allclose(tip[0], expected, rtol=0, atol=1e-14)

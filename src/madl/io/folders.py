@@ -122,7 +122,7 @@ def write_simulation_folder(folder: Path, model, run, formats=("png",)) -> dict:
     cols = [("t", "s", res.t)]
     cols += [(name, unit, res.x[k]) for k, (name, unit) in enumerate(zip(lay.x_names, units))]
     cols += [(name, "N*m", res.u[k]) for k, name in enumerate(lay.u_names)]
-    tip = model.tip(res.x[: lay.nq]) if res.t.size else np.zeros((2, 0))
+    tip = model.tip(res.x[: lay.nq], res.payload) if res.t.size else np.zeros((2, 0))
     cols += [("x_e", "m", tip[0]), ("y_e", "m", tip[1])]
     if kind == "prescribed":
         cols += [(f"tip_deflection_{i + 1}", "m", defl[i]) for i in range(lay.n_links)]
@@ -134,7 +134,8 @@ def write_simulation_folder(folder: Path, model, run, formats=("png",)) -> dict:
     name = model.config.name if model.config else ""
     figure_names = []
     if res.t.size:
-        fig = simulation_figure(model, res.t, res.x, res.u, defl, title=f"{name} ({model.link_model.value}, {kind})")
+        fig = simulation_figure(model, res.t, res.x, res.u, defl, title=f"{name} ({model.link_model.value}, {kind})",
+                                payload=res.payload)
         figure_names = write_figure(fig, folder, "simulation", formats)
     has = res.t.size > 0
     summary = {

@@ -2,36 +2,47 @@
 
 Symbols (eq. numbers of the seed paper)
 ---------------------------------------
-q, qd     generalised coordinates and their rates (eq. 2.6)
-v         reduced velocities, qd = B(q)·v (eq. 2.12–2.13)
-T, V      kinetic and potential (strain + gravity) energy
-M(q)      mass matrix, M = ∂²T/∂qd²
-c(q, qd)  Coriolis/centrifugal vector, c = ∂(M·qd)/∂q · qd − ∂T/∂q
-A(q)      no-slip constraint matrix, A·qd = 0 (eq. 2.7–2.9)
-B(q)      its null space, A·B = 0 (eq. 2.10–2.11, without the stray n)
-F         generalised forces; u enters the wheel and joint rows (eq. 2.6)
+q, qd      generalised coordinates and their rates (eq. 2.6)
+v          reduced velocities, qd = B(q)·v (eq. 2.12–2.13)
+p          the model's parameters: payload and basis numbers (:mod:`madl.model.parameters`)
+T, V       kinetic and potential (strain + gravity) energy
+M(q)       mass matrix, M = ∂²T/∂qd²
+A(q), B(q) no-slip constraint matrix, A·qd = 0 (eq. 2.7–2.9), and its null space, A·B = 0 (eq. 2.10–2.11)
+S          BᵀE, how the torques u enter the reduced equations (constant: B's lower block is the identity)
+e(q, qd, qdd)   the generalised forces the motion needs, d/dt ∂T/∂qd − ∂T/∂q + ∂V/∂q − Q_d
 
-Reduced dynamics (eq. 2.15–2.16)::
+The kinetic energy is a sum of quadratic forms of the rates of "generalised
+positions" p_k(q), with weights W_k that do not depend on q::
 
-    Bᵀ M B · dv/dt = Bᵀ (F − c − ∂V/∂q + Q_d) − Bᵀ M (dB/dt) v
-    dx/dt = f(x, u, p) = [B v ; (BᵀMB)⁻¹ (...)]
+    T = ½ Σ_k ṗ_kᵀ W_k ṗ_k,   ṗ_k = J_k(q) qd,   J_k = ∂p_k/∂q
 
-Everything is derived here once, with CasADi AD, from T and V; rigid links are
-the zero-mode case, the linear model drops the foreshortening terms (eq. 2.2)
-and the nonlinear model keeps them. The payload (mass, rotary inertia) is the
-symbolic parameter p = [m_p, J_p].
+* base: its mass centre C (W = m_b I), heading φ (I_b), wheel angles (I_w)
+* link i: the coefficients vec(Pm_i) of its points, p_i(x) = Pm_i(q) g_i(x)
+  (W = G_i ⊗ I₂ with the Gram matrix G_i = ∫ ρ g gᵀ dx; Euler–Bernoulli:
+  rotary inertia of the cross-section neglected)
+* hub i: its joint O_i (m_h) and the link angle α_i (J_h, the rotor turns with the link)
+* payload: the tip (m_p) and the tip's angle α_N + v_N'(L_N) (J_p)
 
-Energies
---------
-* base: ½ m_b |dC/dt|² + ½ I_b dphi² + ½ I_w (dtheta_r² + dtheta_l²)
-* link i: ½ ∫ rho |dp_i/dt|² dx = ½ tr(dPm · G · dPmᵀ), G = ∫ rho g gᵀ dx
-  (Euler–Bernoulli: cross-section rotary inertia neglected)
-* hub i: ½ m_h |dO_i/dt|² + ½ J_h dalpha_i²  (its rotor turns with link i)
-* payload: ½ m_p |d tip/dt|² + ½ J_p (dalpha_N + d v_N'(L_N)/dt)²
-* strain: ½ Σ_i delta_iᵀ K_i delta_i, K_i = ∫ EI phi'' phi''ᵀ (eq. 2.4, w = s = 0)
-* gravity (fixed base only): g · (y-coordinates weighted by mass)
-* modal damping: Q_d = −2 zeta_k omega_k m_k · d delta_k (generating-problem
-  frequency and modal mass of mode k), zero by default as in the paper
+For T of this form Lagrange's equations read d/dt ∂T/∂qd − ∂T/∂q = Σ J_kᵀ W_k p̈_k
+with p̈_k = J_k qdd + J̇_k qd, so for any vector w the virtual power is
+
+    wᵀ e = Σ_k (J_k w)ᵀ W_k (J_k qdd + J̇_k qd) + wᵀ ∂V/∂q − wᵀ Q_d,
+
+which CasADi evaluates by forward directional derivatives of the p_k — no
+mass matrix, no Christoffel symbols, and second derivatives of it (what the
+optimal-control solvers need) stay small. V = Σ ½ δᵀK δ (eq. 2.4, w = s = 0)
+plus gravity (fixed base only); Q_d = −c ∘ qd_flex is the modal damping
+(c_k = 2 ζ_k ω_k m_k of the generating problem; zero by default, as in the paper).
+
+Reduced dynamics (eq. 2.15–2.16): with qd = B v and qdd = B v̇ + Ḃ v,
+
+    Bᵀ e(q, Bv, B v̇ + Ḃ v) = S u    ⇔    M_r v̇ = h + S u,   M_r = BᵀMB,   h = −Bᵀ e(q, Bv, Ḃ v),
+    dx/dt = f(x, u, p) = [B v ; M_r⁻¹ (h + S u)].
+
+Everything is derived here once; rigid links are the zero-mode case, the
+linear model drops the foreshortening terms (eq. 2.2) and the nonlinear model
+keeps them. ``tests/physics`` checks M and h against the textbook form
+(M = ∂²T/∂qd², c from d/dt ∂T/∂qd − ∂T/∂q by AD of T alone).
 """
 
 from __future__ import annotations
@@ -41,36 +52,36 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from madl.model.kinematics import base_kinematics, link_gram, link_kinematics, shape_functions
-from madl.model.layout import StateLayout
-from madl.model.params import RobotParams
 from madl.config.schema import LinkModel
+from madl.model.kinematics import BaseKinematics, LinkKinematics, base_kinematics, link_kinematics
+from madl.model.layout import StateLayout
+from madl.model.parameters import SAMPLES_PER_LINK, ParameterLayout, link_blocks
+from madl.model.params import RobotParams
 
-__all__ = ["ModelFunctions", "derive_model", "point_labels", "SAMPLES_PER_LINK"]
-
-SAMPLES_PER_LINK = 11  # points along each link in the body-point function
+__all__ = ["Lagrangian", "ModelFunctions", "derive_model", "point_labels", "SAMPLES_PER_LINK"]
 
 
 @dataclass(frozen=True)
 class ModelFunctions:
     """CasADi Functions of the model (SX, uncompiled).
 
-    Inputs are column vectors: x (nx), u (nu), q (nq), qd (nq), v (nv),
-    p = [m_p, J_p] (2).
+    Inputs are column vectors: x (nx), u (nu), q (nq), p (n_p, see
+    :mod:`madl.model.parameters`).
     """
 
     f: ca.Function  # (x, u, p) -> xdot
     jac_f: ca.Function  # (x, u, p) -> (df/dx (nx, nx), df/du (nx, nu))
     mass_matrix: ca.Function  # (q, p) -> BᵀMB (nv, nv)
     bias: ca.Function  # (x, p) -> h (nv): BᵀMB dv/dt = h + S u
-    input_matrix: ca.Function  # (q) -> S (nv, nu)
+    residual: ca.Function  # (x, a, u, p) -> BᵀMB a − h − S u (nv): the reduced equations in implicit form
+    input_matrix: ca.Function  # () -> S (nv, nu)
     energy: ca.Function  # (x, p) -> (T, V)
     full_mass_matrix: ca.Function  # (q, p) -> M (nq, nq)
     A: ca.Function  # (q) -> A (3, nq), eq. 2.9 (mobile only; empty for fixed base)
     B: ca.Function  # (q) -> B (nq, nv), eq. 2.11
-    points: ca.Function  # (q) -> (2, n_points) body points, see point_labels
-    link_coefficients: ca.Function  # (q) -> Pm_1..Pm_N: p_i(x) = Pm_i(q) @ g_i(x), see kinematics
-    tip: ca.Function  # (q) -> (2,) end effector
+    points: ca.Function  # (q, p) -> (2, n_points) body points, see point_labels
+    link_coefficients: ca.Function  # (q, p) -> Pm_1..Pm_N: p_i(x) = Pm_i(q) @ g_i(x), see kinematics
+    tip: ca.Function  # (q, p) -> (2,) end effector
     n_ops_f: int  # size of f's expression graph (operations)
 
 
@@ -103,110 +114,157 @@ def _constraint_matrices(params: RobotParams, layout: StateLayout, q: ca.SX) -> 
     return A, B
 
 
-def derive_model(params: RobotParams, layout: StateLayout) -> ModelFunctions:
+class Lagrangian:
+    """The symbolic model in the symbols x = [q; v] (nx) and p (n_p).
+
+    Attributes
+    ----------
+    x, q, v, p
+        The symbols (q and v are slices of x).
+    terms
+        (p_k(q) column, W_k) of T = ½ Σ ṗ_kᵀ W_k ṗ_k.
+    V
+        Potential energy (strain + gravity).
+    c_damp
+        (nq,) modal damping coefficients (zero off the flexible coordinates).
+    A, B, S
+        Constraint matrix, its null space, the input matrix (constant).
+    base, links
+        The kinematics the terms were built from.
+    """
+
+    def __init__(self, params: RobotParams, layout: StateLayout, p_layout: ParameterLayout):
+        self.params, self.layout, self.p_layout = params, layout, p_layout
+        nq, nv, nu = layout.nq, layout.nv, layout.nu
+        self.x = ca.SX.sym("x", layout.nx)
+        self.q, self.v = self.x[:nq], self.x[nq:]
+        self.p = ca.SX.sym("p", p_layout.n_p)
+        self._qds = ca.SX.sym("qd", nq)  # a free rate symbol for second derivatives (then substituted)
+        q, p = self.q, self.p
+        self.blocks = link_blocks(p_layout, p)
+        self.base: BaseKinematics = base_kinematics(params, layout, q)
+        self.links: list[LinkKinematics] = link_kinematics(params, layout, q, self.blocks)
+        m_p, J_p = p[0], p[1]
+
+        terms: list[tuple[ca.SX, ca.SX]] = []
+        if not layout.fixed_base:
+            bp = params.base
+            terms += [(self.base.C, bp.mass * ca.SX.eye(2)), (q[2], ca.SX(bp.yaw_inertia)),
+                      (q[3:5], bp.wheel_inertia * ca.SX.eye(2))]
+        for lk, link, block in zip(self.links, params.links, self.blocks):
+            terms.append((ca.vec(lk.Pm), ca.kron(block.G, ca.SX.eye(2))))  # vec is column-major: (row, col) pairs
+            if link.hub_mass:
+                terms.append((lk.origin, link.hub_mass * ca.SX.eye(2)))
+            if link.hub_inertia:
+                terms.append((lk.angle, ca.SX(link.hub_inertia)))
+        last = self.links[-1]
+        terms += [(last.tip, m_p * ca.SX.eye(2)), (last.angle + last.tip_slope, J_p * ca.SX.eye(1))]
+        self.terms = terms
+
+        V = ca.SX(0.0)
+        c_damp = ca.SX.zeros(nq, 1)
+        for lk, link, block in zip(self.links, params.links, self.blocks):
+            if link.n_modes:
+                V += 0.5 * ca.mtimes([lk.delta.T, block.K, lk.delta])
+                if any(z > 0 for z in link.damping_ratio):
+                    c_damp[layout.q_link_flex(lk.index)] = block.c_damp
+        if params.gravity > 0.0:
+            for lk, link, block in zip(self.links, params.links, self.blocks):
+                V += params.gravity * (ca.mtimes(lk.Pm[1, :], block.m1) + link.hub_mass * lk.origin[1])
+            V += params.gravity * m_p * last.tip[1]
+        self.V, self.c_damp = V, c_damp
+        self.A, self.B = _constraint_matrices(params, layout, q)
+        E = np.zeros((nq, nu))
+        E[layout.q_wheels.start : layout.q_joints.stop, :] = np.eye(nu)
+        B_rows = np.zeros((nq, nv))  # B's lower block is the identity: S = BᵀE is constant
+        B_rows[layout.n_base :, :] = np.eye(nv)
+        self.S = ca.DM(B_rows.T @ E)
+        self.qd = ca.mtimes(self.B, self.v)
+        self.Bdot_v = ca.substitute(ca.jtimes(self.qd, q, self._qds), self._qds, self.qd)  # (dB/dt)·v
+
+    # ------------------------------------------------------------------ pieces
+    def virtual_power(self, qd, qdd, w) -> ca.SX:
+        """wᵀ e(q, qd, qdd) (no inputs): Σ (J_k w)ᵀ W_k (J_k qdd + J̇_k qd) + wᵀ ∂V/∂q + wᵀ (c ∘ qd)."""
+        q, qs = self.q, self._qds
+        total = ca.SX(0.0)
+        for pk, W in self.terms:
+            pdd = ca.jtimes(ca.jtimes(pk, q, qs), q, qs) + ca.jtimes(pk, q, qdd)
+            total += ca.dot(ca.jtimes(pk, q, w), ca.mtimes(W, pdd))
+        total += ca.dot(w, ca.gradient(self.V, q)) + ca.dot(w, self.c_damp * qs)
+        return ca.substitute(total, qs, qd)
+
+    def reduced_virtual_power(self, a, w_v) -> ca.SX:
+        """(B w_v)ᵀ e(q, Bv, B a + Ḃ v): the reduced equations' left side, weighted by w_v (nv)."""
+        return self.virtual_power(self.qd, ca.mtimes(self.B, a) + self.Bdot_v, ca.mtimes(self.B, w_v))
+
+    def mass_matrix(self) -> ca.SX:
+        """M_r = BᵀMB = Σ (J_k B)ᵀ W_k (J_k B), (nv, nv) in (q, p)."""
+        Mr = ca.SX.zeros(self.layout.nv, self.layout.nv)
+        for pk, W in self.terms:
+            JB = ca.mtimes(ca.jacobian(pk, self.q), self.B)
+            Mr += ca.mtimes([JB.T, W, JB])
+        return Mr
+
+    def full_mass_matrix(self) -> ca.SX:
+        """M = Σ J_kᵀ W_k J_k, (nq, nq) in (q, p)."""
+        M = ca.SX.zeros(self.layout.nq, self.layout.nq)
+        for pk, W in self.terms:
+            J = ca.jacobian(pk, self.q)
+            M += ca.mtimes([J.T, W, J])
+        return M
+
+    def bias(self) -> ca.SX:
+        """h(x, p) = −Bᵀ e(q, Bv, Ḃv), (nv,): M_r v̇ = h + S u."""
+        w = ca.SX.sym("w", self.layout.nv)
+        return -ca.gradient(self.reduced_virtual_power(ca.SX.zeros(self.layout.nv), w), w)
+
+    def kinetic_energy(self) -> ca.SX:
+        """T at qd = B v."""
+        T = ca.SX(0.0)
+        for pk, W in self.terms:
+            pd = ca.jtimes(pk, self.q, self.qd)
+            T += 0.5 * ca.dot(pd, ca.mtimes(W, pd))
+        return T
+
+
+def derive_model(params: RobotParams, layout: StateLayout, p_layout: ParameterLayout) -> tuple[ModelFunctions, Lagrangian]:
     """Derive T, V and the reduced dynamics once and wrap them as CasADi Functions."""
-    nq, nv, nu = layout.nq, layout.nv, layout.nu
-    q = ca.SX.sym("q", nq)
-    qd = ca.SX.sym("qd", nq)
-    v = ca.SX.sym("v", nv)
+    lag = Lagrangian(params, layout, p_layout)
+    x, q, p = lag.x, lag.q, lag.p
+    nv, nu = layout.nv, layout.nu
     u = ca.SX.sym("u", nu)
-    p = ca.SX.sym("p", 2)
-    m_p, J_p = p[0], p[1]
-
-    base = base_kinematics(params, layout, q)
-    links = link_kinematics(params, layout, q)
-
-    def rate(expr):
-        return ca.jtimes(expr, q, qd)
-
-    # kinetic energy ----------------------------------------------------
-    T = ca.SX(0.0)
-    if not layout.fixed_base:
-        bp = params.base
-        Cd = rate(base.C)
-        T += 0.5 * bp.mass * ca.dot(Cd, Cd) + 0.5 * bp.yaw_inertia * qd[2] ** 2
-        T += 0.5 * bp.wheel_inertia * (qd[3] ** 2 + qd[4] ** 2)
-    G_list = []
-    for lk, link in zip(links, params.links):
-        G, m1 = link_gram(params, lk.index)
-        G_list.append((G, m1))
-        n_a = G.shape[0]
-        Pd = ca.reshape(rate(ca.vec(lk.Pm)), 2, n_a)
-        T += 0.5 * ca.sum1(ca.sum2(ca.mtimes(Pd, ca.DM(G)) * Pd))
-        Od = rate(lk.origin)
-        T += 0.5 * link.hub_mass * ca.dot(Od, Od) + 0.5 * link.hub_inertia * rate(lk.angle) ** 2
-    last = links[-1]
-    tipd = rate(last.tip)
-    omega_tip = rate(last.angle + last.tip_slope)
-    T += 0.5 * m_p * ca.dot(tipd, tipd) + 0.5 * J_p * omega_tip**2
-
-    # potential energy and damping --------------------------------------
-    V = ca.SX(0.0)
-    Qd = ca.SX.zeros(nq, 1)
-    for lk, link in zip(links, params.links):
-        if link.n_modes:
-            K = link.basis.stiffness
-            V += 0.5 * ca.mtimes([lk.delta.T, ca.DM(K), lk.delta])
-            zeta = np.array(link.damping_ratio)
-            if np.any(zeta > 0):
-                c_damp = 2.0 * zeta * link.basis.frequencies * np.diag(link.basis.generating_mass)
-                sl = layout.q_link_flex(lk.index)
-                Qd[sl] = -ca.DM(c_damp) * qd[sl]
-    if params.gravity > 0.0:
-        for (G, m1), lk, link in zip(G_list, links, params.links):
-            V += params.gravity * (ca.mtimes(lk.Pm[1, :], ca.DM(m1)) + link.hub_mass * lk.origin[1])
-        V += params.gravity * m_p * last.tip[1]
-
-    # Lagrange's equations and the nonholonomic reduction ----------------
-    dT_dqd = ca.gradient(T, qd)
-    M = ca.jacobian(dT_dqd, qd)
-    c_vec = ca.jtimes(dT_dqd, q, qd) - ca.gradient(T, q)
-    gV = ca.gradient(V, q)
-    A, B = _constraint_matrices(params, layout, q)
-    qd_of_v = ca.mtimes(B, v)
-    Bdot_v = ca.jtimes(qd_of_v, q, qd_of_v)  # (dB/dt)·v with v held fixed
-    E = ca.SX.zeros(nq, nu)  # F = E·u: torques act on the wheel and joint coordinates
-    E[layout.q_wheels.start : layout.q_joints.stop, :] = ca.SX.eye(nu)
-
-    def on_constraint(expr):
-        return ca.substitute(expr, qd, qd_of_v)
-
-    Mr = ca.mtimes([B.T, M, B])
-    h = ca.mtimes(B.T, on_constraint(-c_vec - gV + Qd) - ca.mtimes(M, Bdot_v))
-    S = ca.mtimes(B.T, E)
-    vdot = ca.solve(Mr, h + ca.mtimes(S, u))
-    x = ca.vertcat(q, v)
-    xdot = ca.vertcat(qd_of_v, vdot)
-
+    a = ca.SX.sym("a", nv)
+    Mr = lag.mass_matrix()
+    h = lag.bias()
+    vdot = ca.solve(Mr, h + ca.mtimes(lag.S, u))
+    xdot = ca.vertcat(lag.qd, vdot)
     f = ca.Function("f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
-    jac_f = ca.Function(
-        "jac_f", [x, u, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)], ["x", "u", "p"], ["dfdx", "dfdu"]
-    )
-    T_v = on_constraint(T)
-    energy = ca.Function("energy", [x, p], [T_v, V], ["x", "p"], ["T", "V"])
+    jac_f = ca.Function("jac_f", [x, u, p], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)], ["x", "u", "p"],
+                        ["dfdx", "dfdu"])
+    w = ca.SX.sym("w", nv)
+    residual = ca.gradient(lag.reduced_virtual_power(a, w), w) - ca.mtimes(lag.S, u)
+    energy = ca.Function("energy", [x, p], [lag.kinetic_energy(), lag.V], ["x", "p"], ["T", "V"])
 
     # body points ------------------------------------------------------
+    base, links = lag.base, lag.links
     cols = [base.F, base.P, base.C, base.corners]
     cols.extend(lk.origin for lk in links)
-    nonlinear = params.link_model is LinkModel.NONLINEAR
-    for lk, link in zip(links, params.links):
-        xs = np.linspace(0.0, link.length, SAMPLES_PER_LINK)
-        cols.append(ca.mtimes(lk.Pm, ca.DM(shape_functions(link.basis, xs, nonlinear))))
-    cols.append(last.tip)
-    points = ca.Function("points", [q], [ca.horzcat(*cols)], ["q"], ["points"])
-
+    for lk, block in zip(links, lag.blocks):
+        cols.append(ca.mtimes(lk.Pm, block.samples))
+    cols.append(links[-1].tip)
     return ModelFunctions(
         f=f,
         jac_f=jac_f,
         mass_matrix=ca.Function("mass_matrix", [q, p], [Mr], ["q", "p"], ["M"]),
         bias=ca.Function("bias", [x, p], [h], ["x", "p"], ["h"]),
-        input_matrix=ca.Function("input_matrix", [q], [S], ["q"], ["S"]),
+        residual=ca.Function("residual", [x, a, u, p], [residual], ["x", "a", "u", "p"], ["r"]),
+        input_matrix=ca.Function("input_matrix", [], [lag.S], [], ["S"]),
         energy=energy,
-        full_mass_matrix=ca.Function("full_mass_matrix", [q, p], [M], ["q", "p"], ["M"]),
-        A=ca.Function("A", [q], [A], ["q"], ["A"]),
-        B=ca.Function("B", [q], [B], ["q"], ["B"]),
-        points=points,
-        link_coefficients=ca.Function("link_coefficients", [q], [lk.Pm for lk in links]),
-        tip=ca.Function("tip", [q], [last.tip], ["q"], ["tip"]),
+        full_mass_matrix=ca.Function("full_mass_matrix", [q, p], [lag.full_mass_matrix()], ["q", "p"], ["M"]),
+        A=ca.Function("A", [q], [lag.A], ["q"], ["A"]),
+        B=ca.Function("B", [q], [lag.B], ["q"], ["B"]),
+        points=ca.Function("points", [q, p], [ca.horzcat(*cols)], ["q", "p"], ["points"]),
+        link_coefficients=ca.Function("link_coefficients", [q, p], [lk.Pm for lk in links]),
+        tip=ca.Function("tip", [q, p], [links[-1].tip], ["q", "p"], ["tip"]),
         n_ops_f=int(f.n_instructions()),
-    )
+    ), lag

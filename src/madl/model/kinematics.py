@@ -16,9 +16,10 @@ A point at distance x along link i (eq. 2.1–2.3, planar, w = 0)::
     u_fs(x) = −½ Σ_jk delta_j delta_k S_jk(x),  S_jk = ∫_0^x phi_j' phi_k'   (eq. 2.2)
 
 u_fs is kept in the nonlinear link model only. We write p_i(x) = Pm_i(q) · g_i(x),
-a 2×n_a matrix of q-dependent coefficients times a vector of fixed shape
-functions g = [1, x, phi_1..phi_n, S_jk (j <= k)]; the kinetic energy then
-needs only the constant Gram matrix ∫ rho g gᵀ dx (see :mod:`madl.model.dynamics`).
+a 2×n_a matrix of q-dependent coefficients times a vector of shape functions
+g = [1, x, phi_1..phi_n, S_jk (j <= k)] fixed by the basis; the kinetic energy
+then needs only the Gram matrix ∫ rho g gᵀ dx (see :mod:`madl.model.dynamics`),
+which, with g(L) and phi'(L), is a parameter of the model (:mod:`madl.model.parameters`).
 """
 
 from __future__ import annotations
@@ -30,10 +31,10 @@ import numpy as np
 
 from madl.config.schema import LinkModel
 from madl.model.layout import StateLayout
-from madl.model.modes import ModeBasis, gauss_legendre
+from madl.model.modes import ModeBasis
 from madl.model.params import RobotParams
 
-__all__ = ["LinkKinematics", "BaseKinematics", "shape_functions", "base_kinematics", "link_kinematics", "link_gram", "rot"]
+__all__ = ["LinkKinematics", "BaseKinematics", "shape_functions", "base_kinematics", "link_kinematics", "rot"]
 
 
 def rot(a):
@@ -97,7 +98,6 @@ class LinkKinematics:
     Pm: ca.SX  # (2, n_a) coefficient matrix
     tip: ca.SX  # (2,) tip position p_i(L_i)
     tip_slope: ca.SX  # v_i'(L_i)
-    g_tip: np.ndarray  # (n_a,) shape functions at x = L_i
 
 
 def base_kinematics(params: RobotParams, layout: StateLayout, q: ca.SX) -> BaseKinematics:
@@ -121,8 +121,13 @@ def base_kinematics(params: RobotParams, layout: StateLayout, q: ca.SX) -> BaseK
     return BaseKinematics(F=F, phi=phi, P=P, C=C, corners=corners)
 
 
-def link_kinematics(params: RobotParams, layout: StateLayout, q: ca.SX) -> list[LinkKinematics]:
-    """Joint origins, link angles and point-coefficient matrices of every link."""
+def link_kinematics(params: RobotParams, layout: StateLayout, q: ca.SX, blocks) -> list[LinkKinematics]:
+    """Joint origins, link angles and point-coefficient matrices of every link.
+
+    ``blocks`` are the links' basis numbers (:func:`madl.model.parameters.link_blocks`
+    of the symbolic parameter vector): the tip's shape functions and slopes
+    depend on the payload through the clamped-mass basis.
+    """
     base = base_kinematics(params, layout, q)
     nonlinear = params.link_model is LinkModel.NONLINEAR
     joints = q[layout.q_joints]
@@ -130,7 +135,8 @@ def link_kinematics(params: RobotParams, layout: StateLayout, q: ca.SX) -> list[
     angle = base.phi
     out: list[LinkKinematics] = []
     for i, link in enumerate(params.links):
-        basis = link.basis
+        n = link.n_modes
+        block = blocks[i]
         angle = angle + joints[i]
         if i > 0:
             angle = angle + out[-1].tip_slope
@@ -138,31 +144,14 @@ def link_kinematics(params: RobotParams, layout: StateLayout, q: ca.SX) -> list[
         R = rot(angle)
         e1, e2 = R[:, 0], R[:, 1]
         cols = [origin, e1]
-        cols.extend(delta[k] * e2 for k in range(basis.n))
+        cols.extend(delta[k] * e2 for k in range(n))
         if nonlinear:
-            for j, k in _pairs(basis.n):
+            for j, k in _pairs(n):
                 weight = 1.0 if j == k else 2.0
                 cols.append(-0.5 * weight * delta[j] * delta[k] * e1)
         Pm = ca.horzcat(*cols)
-        g_tip = shape_functions(basis, link.length, nonlinear)[:, 0]
-        tip = ca.mtimes(Pm, ca.DM(g_tip))
-        slope = ca.dot(delta, ca.DM(basis.shape(link.length, 1)[:, 0])) if basis.n else ca.SX(0.0)
-        out.append(LinkKinematics(i, origin, angle, delta, Pm, tip, slope, g_tip))
+        tip = ca.mtimes(Pm, block.g_tip)
+        slope = ca.dot(delta, block.slope) if n else ca.SX(0.0)
+        out.append(LinkKinematics(i, origin, angle, delta, Pm, tip, slope))
         origin = tip
     return out
-
-
-def link_gram(params: RobotParams, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """∫ rho g gᵀ dx and ∫ rho g dx for link ``i`` (Gauss–Legendre quadrature).
-
-    Returns
-    -------
-    (G, m1)
-        G: (n_a, n_a) [kg·(units of g)²]; m1: (n_a,).
-    """
-    link = params.links[i]
-    xs, ws = gauss_legendre(0.0, link.length)
-    g = shape_functions(link.basis, xs, params.link_model is LinkModel.NONLINEAR)
-    G = link.rho * (g * ws) @ g.T
-    m1 = link.rho * g @ ws
-    return G, m1

@@ -7,6 +7,10 @@
 
 Every NumPy callable takes a single point (1-D arrays) or many points as
 columns (2-D arrays, points on the last axis) and evaluates them in one call.
+A ``payload`` argument is [m_p, J_p] [kg, kg·m²] (the configured one when
+omitted); the CasADi Functions take the full parameter vector
+``model.parameters(payload)`` instead (:mod:`madl.model.parameters`), which
+holds the payload and the clamped-mass basis built for it.
 """
 
 from __future__ import annotations
@@ -19,9 +23,11 @@ import numpy as np
 
 from madl.config.schema import LinkModel, RobotConfig
 from madl.errors import InputError
-from madl.model.dynamics import ModelFunctions, derive_model, point_labels
+from madl.model.dynamics import Lagrangian, ModelFunctions, derive_model, point_labels
 from madl.model.layout import StateLayout
-from madl.model.params import RobotParams, build_params
+from madl.model.modes import ModeBasis
+from madl.model.parameters import ParameterLayout, parameter_vector
+from madl.model.params import RobotParams, build_params, check_payload
 
 __all__ = ["Model", "build_model"]
 
@@ -48,54 +54,68 @@ class Model:
         Numeric parameters (SI).
     layout
         Sizes, names and slices of q, v, x, u.
+    parameter_layout
+        Slices of the parameter vector p of the Functions.
     functions
         CasADi Functions (for solvers); the methods below are their NumPy face.
+    lagrangian
+        The symbolic derivation the Functions come from (for solvers that build their own).
     build_time_s
         Wall time of the symbolic derivation.
     """
 
     params: RobotParams
     layout: StateLayout
+    parameter_layout: ParameterLayout
     functions: ModelFunctions
-    build_time_s: float
+    lagrangian: Lagrangian = field(repr=False, compare=False)
+    build_time_s: float = 0.0
     config: RobotConfig | None = None
     _maps: dict = field(default_factory=dict, repr=False, compare=False)
 
-    # ---------------------------------------------------------------- helpers
+    # ---------------------------------------------------------------- payload
     @property
     def link_model(self) -> LinkModel:
         return self.params.link_model
 
     @property
     def default_payload(self) -> np.ndarray:
-        """p = [m_p, J_p] of the configuration [kg, kg·m²]."""
+        """[m_p, J_p] of the configuration [kg, kg·m²]."""
         return np.array([self.params.payload_mass, self.params.payload_inertia])
 
     def payload_vector(self, payload_mass: float | None = None, payload_inertia: float | None = None) -> np.ndarray:
-        """p for the given payload (configured values where ``None``)."""
-        p = self.default_payload.copy()
-        if payload_mass is not None:
-            if not np.isfinite(payload_mass) or payload_mass < 0:
-                raise InputError(f"payload_mass = {payload_mass} kg: must be >= 0")
-            p[0] = payload_mass
-        if payload_inertia is not None:
-            if not np.isfinite(payload_inertia) or payload_inertia < 0:
-                raise InputError(f"payload_inertia = {payload_inertia} kg·m²: must be >= 0")
-            p[1] = payload_inertia
-        return p
+        """[m_p, J_p] for the given payload (configured values where ``None``), checked once here."""
+        m = self.params.payload_mass if payload_mass is None else payload_mass
+        j = self.params.payload_inertia if payload_inertia is None else payload_inertia
+        return np.array(check_payload(m, j, "payload"))
 
-    def basis(self, link: int):
-        """The assumed-mode basis of link ``link`` (0-based) at the configured payload."""
-        return self.params.links[link].basis
+    def parameters(self, payload=None) -> np.ndarray:
+        """The Functions' parameter vector p (n_p,) for ``payload`` = [m_p, J_p] (the configured one when None)."""
+        pay = self.default_payload if payload is None else np.asarray(payload, dtype=float).ravel()
+        if pay.shape != (2,):
+            raise InputError(f"payload = {np.asarray(payload).tolist()}: must be [m_p (kg), J_p (kg·m²)]")
+        m, j = check_payload(pay[0], pay[1])
+        key = ("parameters", m, j)
+        if key not in self._maps:
+            if len([k for k in self._maps if k[0] == "parameters"]) > 512:
+                for k in [k for k in self._maps if k[0] == "parameters"]:
+                    del self._maps[k]
+            bases = self.params.bases(m, j)
+            self._maps[key] = parameter_vector(self.parameter_layout, self.link_model, self.params.links, bases, m, j)
+        return self._maps[key].copy()
+
+    def basis(self, link: int, payload=None) -> ModeBasis:
+        """The assumed-mode basis of link ``link`` (0-based) when ``payload`` is carried (configured: None)."""
+        pay = self.default_payload if payload is None else np.asarray(payload, dtype=float).ravel()
+        return self.params.bases(pay[0], pay[1])[link]
 
     def basis_payload_kg(self, payload_mass: float | None = None) -> float | None:
         """The payload [kg] the clamped-mass modes are built for when ``payload_mass`` is solved
         (None: no flexible modes, or a clamped-free basis that does not depend on it)."""
-        if self.layout.n_flex == 0 or all(link.basis.kind.value != "clamped_mass" for link in self.params.links):
-            return None
-        return float(self.params.payload_mass)
+        return self.params.basis_payload_kg(self.params.payload_mass if payload_mass is None else payload_mass)
 
-    def _eval(self, fn: ca.Function, args: list[tuple[str, object, int]], p: np.ndarray | None) -> list[np.ndarray]:
+    # ---------------------------------------------------------------- helpers
+    def _eval(self, fn: ca.Function, args: list[tuple[str, object, int]], payload, with_p: bool = True) -> list[np.ndarray]:
         cols = []
         single = True
         n = 1
@@ -110,8 +130,8 @@ class Model:
                 cols[k] = np.repeat(arr, n, axis=1)
             elif arr.shape[1] != n:
                 raise InputError(f"{args[k][0]} has {arr.shape[1]} columns, others have {n}")
-        if p is not None:
-            cols.append(np.repeat(np.asarray(p, dtype=float).reshape(2, 1), n, axis=1))
+        if with_p:
+            cols.append(np.repeat(self.parameters(payload)[:, None], n, axis=1))
         if n == 1:
             outs = fn(*cols)
         else:
@@ -129,7 +149,7 @@ class Model:
         return result
 
     # ---------------------------------------------------------- NumPy face
-    def f(self, x, u, p=None) -> np.ndarray:
+    def f(self, x, u, payload=None) -> np.ndarray:
         """State derivative dx/dt (eq. 2.16).
 
         Parameters
@@ -137,43 +157,41 @@ class Model:
         x : (nx,) or (nx, N)
         u : (nu,) or (nu, N)
             Wheel and joint torques [N·m].
-        p : (2,), optional
+        payload : (2,), optional
             [m_p, J_p]; the configured payload when omitted.
 
         Returns
         -------
         (nx,) or (nx, N)
         """
-        p = self.default_payload if p is None else p
         lay = self.layout
-        return self._eval(self.functions.f, [("x", x, lay.nx), ("u", u, lay.nu)], p)[0]
+        return self._eval(self.functions.f, [("x", x, lay.nx), ("u", u, lay.nu)], payload)[0]
 
-    def jac_f(self, x, u, p=None) -> tuple[np.ndarray, np.ndarray]:
+    def jac_f(self, x, u, payload=None) -> tuple[np.ndarray, np.ndarray]:
         """∂f/∂x (nx, nx) and ∂f/∂u (nx, nu) at one point."""
-        p = self.default_payload if p is None else p
         lay = self.layout
-        dfdx, dfdu = self._eval(self.functions.jac_f, [("x", x, lay.nx), ("u", u, lay.nu)], p)
+        dfdx, dfdu = self._eval(self.functions.jac_f, [("x", x, lay.nx), ("u", u, lay.nu)], payload)
         return dfdx, dfdu
 
-    def mass_matrix(self, q, p=None) -> np.ndarray:
+    def mass_matrix(self, q, payload=None) -> np.ndarray:
         """Reduced mass matrix BᵀMB (nv, nv) at one configuration."""
-        p = self.default_payload if p is None else p
-        return self._eval(self.functions.mass_matrix, [("q", q, self.layout.nq)], p)[0]
+        return self._eval(self.functions.mass_matrix, [("q", q, self.layout.nq)], payload)[0]
 
-    def full_mass_matrix(self, q, p=None) -> np.ndarray:
+    def full_mass_matrix(self, q, payload=None) -> np.ndarray:
         """Unreduced mass matrix M (nq, nq) at one configuration."""
-        p = self.default_payload if p is None else p
-        return self._eval(self.functions.full_mass_matrix, [("q", q, self.layout.nq)], p)[0]
+        return self._eval(self.functions.full_mass_matrix, [("q", q, self.layout.nq)], payload)[0]
 
-    def bias(self, x, p=None) -> np.ndarray:
+    def bias(self, x, payload=None) -> np.ndarray:
         """h(x) in BᵀMB·dv/dt = h + S·u, shape (nv,) or (nv, N)."""
-        p = self.default_payload if p is None else p
-        return self._eval(self.functions.bias, [("x", x, self.layout.nx)], p)[0]
+        return self._eval(self.functions.bias, [("x", x, self.layout.nx)], payload)[0]
 
-    def energy(self, x, p=None) -> tuple[np.ndarray, np.ndarray]:
+    def input_matrix(self) -> np.ndarray:
+        """S (nv, nu): how the torques enter the reduced equations (constant)."""
+        return np.array(self.functions.input_matrix()["S"])
+
+    def energy(self, x, payload=None) -> tuple[np.ndarray, np.ndarray]:
         """Kinetic and potential (strain + gravity) energy [J]."""
-        p = self.default_payload if p is None else p
-        T, V = self._eval(self.functions.energy, [("x", x, self.layout.nx)], p)
+        T, V = self._eval(self.functions.energy, [("x", x, self.layout.nx)], payload)
         return np.squeeze(T), np.squeeze(V)
 
     def constraint_matrix(self, q) -> np.ndarray:
@@ -192,16 +210,18 @@ class Model:
                 "constraint_rate", [qs_, qd_], [ca.mtimes(self.functions.A(qs_), qd_)]
             )
         lay = self.layout
-        return self._eval(self._maps["constraint_rate"], [("q", q, lay.nq), ("qdot", qdot, lay.nq)], None)[0]
+        return self._eval(self._maps["constraint_rate"], [("q", q, lay.nq), ("qdot", qdot, lay.nq)], None,
+                          with_p=False)[0]
 
-    def body_points(self, q) -> np.ndarray:
+    def body_points(self, q, payload=None) -> np.ndarray:
         """World positions of the labelled body points [m], shape (2, n_points) or (2, n_points, N)."""
         qs, single = _as_columns("q", q, self.layout.nq)
+        p = self.parameters(payload)
         if single:
-            return np.array(self.functions.points(qs[:, 0]))
-        return np.stack([np.array(self.functions.points(qs[:, k])) for k in range(qs.shape[1])], axis=2)
+            return np.array(self.functions.points(qs[:, 0], p))
+        return np.stack([np.array(self.functions.points(qs[:, k], p)) for k in range(qs.shape[1])], axis=2)
 
-    def link_points(self, q, link: int, x) -> np.ndarray:
+    def link_points(self, q, link: int, x, payload=None) -> np.ndarray:
         """World positions [m] of points at distances ``x`` [m] along (deflected) link ``link``.
 
         Parameters
@@ -225,19 +245,19 @@ class Model:
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if np.any(x < 0) or np.any(x > params.length) or not np.all(np.isfinite(x)):
             raise InputError(f"x: must lie in [0, {params.length}] m along link {link}")
-        coeffs = self.functions.link_coefficients(qs[:, 0])
+        coeffs = self.functions.link_coefficients(qs[:, 0], self.parameters(payload))
         coeffs = coeffs if isinstance(coeffs, (list, tuple)) else [coeffs]  # CasADi returns one output bare
         Pm = np.array(coeffs[link])
-        return Pm @ shape_functions(params.basis, x, self.link_model is LinkModel.NONLINEAR)
+        return Pm @ shape_functions(self.basis(link, payload), x, self.link_model is LinkModel.NONLINEAR)
 
     @property
     def point_labels(self) -> list[str]:
         """Names of the columns of :meth:`body_points`."""
         return point_labels(self.layout)
 
-    def tip(self, q) -> np.ndarray:
+    def tip(self, q, payload=None) -> np.ndarray:
         """End-effector position [m], shape (2,) or (2, N)."""
-        return self._eval(self.functions.tip, [("q", q, self.layout.nq)], None)[0]
+        return self._eval(self.functions.tip, [("q", q, self.layout.nq)], payload)[0]
 
 
 def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None = None) -> Model:
@@ -260,5 +280,7 @@ def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None 
     else:
         params, cfg = build_params(config, link_model), config
     layout = StateLayout(fixed_base=params.base.fixed, n_links=params.n_links, n_modes=params.n_modes)
-    functions = derive_model(params, layout)
-    return Model(params=params, layout=layout, functions=functions, build_time_s=time.perf_counter() - start, config=cfg)
+    p_layout = ParameterLayout(n_modes=params.n_modes, nonlinear=params.link_model is LinkModel.NONLINEAR)
+    functions, lagrangian = derive_model(params, layout, p_layout)
+    return Model(params=params, layout=layout, parameter_layout=p_layout, functions=functions, lagrangian=lagrangian,
+                 build_time_s=time.perf_counter() - start, config=cfg)

@@ -34,6 +34,7 @@ overflow-free form cosh z − s·sinh z = ((1 − s)·e^z + (1 + s)·e^-z)/2 wit
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -116,9 +117,14 @@ def eigenvalues(n: int, mu: float = 0.0, j: float = 0.0) -> np.ndarray:
     return np.array(roots[:n])
 
 
+@functools.lru_cache(maxsize=8)
+def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(n)  # an eigenvalue problem: computed once per n
+
+
 def gauss_legendre(a: float, b: float, n: int = _N_QUAD) -> tuple[np.ndarray, np.ndarray]:
     """Gauss–Legendre nodes and weights on [a, b]."""
-    t, w = np.polynomial.legendre.leggauss(n)
+    t, w = _leggauss(n)
     half = 0.5 * (b - a)
     return a + half * (t + 1.0), half * w
 
@@ -224,14 +230,12 @@ class ModeBasis:
             so S has units 1/m · m² / m = 1/m; u_fs = −½ Σ δ_j δ_k S_jk).
         """
         x = np.atleast_1d(np.asarray(x, dtype=float))
-        out = np.zeros((self.n, self.n, x.size))
-        for m, xm in enumerate(x):
-            if xm <= 0.0:
-                continue
-            xs, ws = gauss_legendre(0.0, float(xm))
-            d1 = self.shape(xs, 1)
-            out[:, :, m] = (d1 * ws) @ d1.T
-        return out
+        t, w = _leggauss(_N_QUAD)
+        half = 0.5 * np.clip(x, 0.0, None)  # one Gauss–Legendre rule on [0, x_m] per point, all at once
+        nodes = (half[:, None] * (t[None, :] + 1.0)).ravel()
+        d1 = self.shape(nodes, 1).reshape(self.n, x.size, t.size)  # (n, m, quad)
+        wts = half[:, None] * w[None, :]  # (m, quad)
+        return np.einsum("jmq,kmq,mq->jkm", d1, d1, wts)
 
     @cached_property
     def stiffness(self) -> np.ndarray:

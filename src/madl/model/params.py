@@ -1,22 +1,47 @@
 """Numeric robot parameters (SI), built once from a validated config.
 
 The model (constants) is kept apart from per-call work: a :class:`RobotParams`
-holds every number the Lagrangian needs, including each link's assumed-mode
-basis. The basis is generated for the *configured* payload and kept when the
-payload changes later (the payload is a symbolic parameter of the dynamics):
-any admissible Ritz basis stays valid, only its accuracy changes slightly.
+holds every number the Lagrangian needs except those that depend on the
+payload. The clamped-mass mode basis is such a number: each link's modes are
+those of the link clamped at its joint and carrying everything outboard —
+the later links, their hubs *and the payload* (seed paper, section 2). So by
+default the basis follows the payload being solved (:meth:`RobotParams.bases`),
+and its numbers are parameters of the compiled functions
+(:mod:`madl.model.parameters`), so a payload change rebuilds and recompiles
+nothing. ``arm.basis_payload`` freezes the basis at one payload instead
+(any admissible Ritz basis is valid; only its accuracy changes).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from madl.config.schema import LinkModel, RobotConfig
+from madl.config.schema import LinkModel, ModeBasisKind, RobotConfig
+from madl.errors import InputError
 from madl.model.modes import ModeBasis, build_mode_basis
 
-__all__ = ["BaseParams", "LinkParams", "RobotParams", "build_params", "outboard_tip_load"]
+__all__ = ["BaseParams", "LinkParams", "RobotParams", "build_params", "outboard_tip_load", "check_payload"]
+
+
+def check_payload(payload_mass, payload_inertia=0.0, where: str = "payload") -> tuple[float, float]:
+    """The one payload check, wherever a payload enters: finite numbers >= 0.
+
+    Returns the pair as floats; raises :class:`InputError` naming the value,
+    its unit and the rule (``payload.mass = -1 kg: must be a finite number >= 0``).
+    """
+    out = []
+    for name, value, unit in (("mass", payload_mass, "kg"), ("inertia", payload_inertia, "kg·m²")):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}.{name} = {value!r}: must be a number ({unit})") from None
+        if not (math.isfinite(v) and v >= 0):
+            raise InputError(f"{where}.{name} = {value} {unit}: must be a finite number >= 0")
+        out.append(v)
+    return out[0], out[1]
 
 
 @dataclass(frozen=True)
@@ -37,7 +62,7 @@ class BaseParams:
 
 @dataclass(frozen=True)
 class LinkParams:
-    """One uniform link and its assumed modes (empty basis: rigid)."""
+    """One uniform link; its assumed modes come from :meth:`RobotParams.bases` (0 modes: rigid)."""
 
     length: float
     mass: float
@@ -45,12 +70,7 @@ class LinkParams:
     hub_mass: float
     hub_inertia: float
     damping_ratio: tuple[float, ...]
-    basis: ModeBasis
-
-    @property
-    def n_modes(self) -> int:
-        """Number of flexible coordinates of this link."""
-        return self.basis.n
+    n_modes: int
 
     @property
     def rho(self) -> float:
@@ -69,8 +89,12 @@ class RobotParams:
     link_model
         Rigid, linear or nonlinear (foreshortening) links.
     payload_mass, payload_inertia
-        Configured payload [kg], [kg·m²]: the default value of the model's
-        symbolic payload parameter, and the payload the mode basis was built for.
+        Configured payload [kg], [kg·m²]: the default payload of the model.
+    mode_basis
+        Tip condition of the assumed modes.
+    basis_payload
+        Payload mass [kg] the clamped-mass modes are frozen at, or None: they
+        follow the payload solved (the default).
     gravity
         g [m/s²] along −y (fixed base only).
     stall_torque, slope
@@ -83,14 +107,12 @@ class RobotParams:
     link_model: LinkModel
     payload_mass: float
     payload_inertia: float
+    mode_basis: ModeBasisKind
+    basis_payload: float | None
     gravity: float
     stall_torque: np.ndarray | None
     slope: np.ndarray | None
-
-    @property
-    def basis_follows_payload(self) -> bool:
-        """Whether the clamped-mass modes are rebuilt for the payload solved (False: built once, for the config's)."""
-        return False
+    _bases: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def n_links(self) -> int:
@@ -101,6 +123,49 @@ class RobotParams:
     def n_modes(self) -> tuple[int, ...]:
         """Modes per link."""
         return tuple(link.n_modes for link in self.links)
+
+    @property
+    def payload_dependent(self) -> bool:
+        """Whether the mode basis changes with the payload (clamped-mass modes that are not frozen)."""
+        return (self.mode_basis is ModeBasisKind.CLAMPED_MASS and self.basis_payload is None
+                and any(link.n_modes for link in self.links))
+
+    @property
+    def basis_follows_payload(self) -> bool:
+        """Whether the clamped-mass modes are rebuilt for the payload solved (False: frozen or clamped-free)."""
+        return self.payload_dependent
+
+    def basis_payload_kg(self, payload_mass: float) -> float | None:
+        """The payload the clamped-mass modes are built for when ``payload_mass`` is solved (None: no such modes)."""
+        if self.mode_basis is not ModeBasisKind.CLAMPED_MASS or not any(link.n_modes for link in self.links):
+            return None
+        return float(self.basis_payload if self.basis_payload is not None else payload_mass)
+
+    def bases(self, payload_mass: float | None = None, payload_inertia: float | None = None) -> tuple[ModeBasis, ...]:
+        """Each link's assumed modes when this payload is carried (the configured one when None).
+
+        Clamped-mass modes are built for the tip load of everything outboard
+        (:func:`outboard_tip_load`) with the payload solved, or with
+        ``basis_payload`` when frozen; clamped-free modes do not depend on it.
+        """
+        m, j = check_payload(self.payload_mass if payload_mass is None else payload_mass,
+                             self.payload_inertia if payload_inertia is None else payload_inertia)
+        if self.basis_payload is not None:
+            m, j = self.basis_payload, self.payload_inertia
+        if not self.payload_dependent and self.basis_payload is None:
+            m, j = 0.0, 0.0  # clamped-free or rigid: the payload does not enter
+        key = (m, j)
+        if key not in self._bases:
+            raw = [(lk.length, lk.mass, lk.hub_mass, lk.hub_inertia) for lk in self.links]
+            out = []
+            for i, lk in enumerate(self.links):
+                tip_mass, tip_inertia = outboard_tip_load(raw, i, m, j)
+                out.append(build_mode_basis(lk.n_modes, lk.length, lk.mass, lk.EI, self.mode_basis, tip_mass,
+                                            tip_inertia, field_path=f"arm.links[{i}]"))
+            if len(self._bases) > 256:  # a long search: keep memory bounded
+                self._bases.clear()
+            self._bases[key] = tuple(out)
+        return self._bases[key]
 
 
 def outboard_tip_load(
@@ -142,7 +207,7 @@ def build_params(config: RobotConfig, link_model: LinkModel | None = None) -> Ro
         Validated configuration.
     link_model
         Overrides ``config.link_model`` (e.g. from ``--link-model``). With
-        ``RIGID`` every link gets an empty mode basis.
+        ``RIGID`` every link has no modes.
     """
     model = link_model if link_model is not None else config.link_model
     b = config.base
@@ -161,41 +226,23 @@ def build_params(config: RobotConfig, link_model: LinkModel | None = None) -> Ro
             length=b.length,
             width=b.width,
         )
-    kind = config.arm.mode_basis
-    raw = [(lk.length, lk.mass, lk.hub_mass, lk.hub_inertia) for lk in config.arm.links]
     links = []
-    for i, lk in enumerate(config.arm.links):
+    for lk in config.arm.links:
         n = 0 if model is LinkModel.RIGID else lk.modes
-        tip_mass, tip_inertia = outboard_tip_load(raw, i, config.payload.mass, config.payload.inertia)
-        basis = build_mode_basis(
-            n,
-            lk.length,
-            lk.mass,
-            lk.flexural_rigidity,
-            kind,
-            tip_mass,
-            tip_inertia,
-            field_path=f"arm.links[{i}]",
-        )
-        links.append(
-            LinkParams(
-                length=lk.length,
-                mass=lk.mass,
-                EI=lk.flexural_rigidity,
-                hub_mass=lk.hub_mass,
-                hub_inertia=lk.hub_inertia,
-                damping_ratio=lk.damping_ratios[:n],
-                basis=basis,
-            )
-        )
+        links.append(LinkParams(length=lk.length, mass=lk.mass, EI=lk.flexural_rigidity, hub_mass=lk.hub_mass,
+                                hub_inertia=lk.hub_inertia, damping_ratio=lk.damping_ratios[:n], n_modes=n))
     act = config.actuators
-    return RobotParams(
+    params = RobotParams(
         base=base,
         links=tuple(links),
         link_model=model,
         payload_mass=config.payload.mass,
         payload_inertia=config.payload.inertia,
+        mode_basis=config.arm.mode_basis,
+        basis_payload=config.arm.basis_payload,
         gravity=config.gravity,
         stall_torque=None if act is None else np.array(act.stall_torque, dtype=float),
         slope=None if act is None else np.array(act.slopes, dtype=float),
     )
+    params.bases()  # the configured payload's modes: a config whose basis cannot be built fails here
+    return params

@@ -39,7 +39,7 @@ import numpy as np
 
 from madl.config.schema import AvoidMethod, BaseShape, PotentialKind
 from madl.errors import InputError
-from madl.model.dynamics import SAMPLES_PER_LINK
+from madl.model.parameters import SAMPLES_PER_LINK
 from madl.ocp.obstacles import (Obstacle, clearance_point, clearance_rectangle, khatib_potential,
                                 segment_clearances, smooth_potential)
 
@@ -107,14 +107,14 @@ class Avoidance:
                    a.base is BaseShape.FOOTPRINT)
 
 
-def part_clearances(model, avoidance: Avoidance, q) -> tuple[ca.SX, list[str]]:
-    """Every part element's clearance to every obstacle at q, and the part each belongs to.
+def part_clearances(model, avoidance: Avoidance, q, p) -> tuple[ca.SX, list[str]]:
+    """Every part element's clearance to every obstacle at q (model parameters p), and the part each belongs to.
 
     Returns an (n, 1) expression and n labels (``base``, ``joint_i``, ``link_i``, ``payload``).
     """
     lay = model.layout
     idx = {name: k for k, name in enumerate(model.point_labels)}
-    pts = model.functions.points(q)
+    pts = model.functions.points(q, p)
     base = model.params.base
     out, labels = [], []
     for obs in avoidance.obstacles:
@@ -138,29 +138,32 @@ def part_clearances(model, avoidance: Avoidance, q) -> tuple[ca.SX, list[str]]:
 
 
 def clearance_function(model, avoidance: Avoidance) -> tuple[ca.Function, list[str]]:
-    """q -> all part clearances (see :func:`part_clearances`), as one CasADi Function."""
+    """(q, p) -> all part clearances (see :func:`part_clearances`), as one CasADi Function."""
     q = ca.SX.sym("q", model.layout.nq)
-    c, labels = part_clearances(model, avoidance, q)
-    return ca.Function("clearances", [q], [c], ["q"], ["clearance"]), labels
+    p = ca.SX.sym("p", model.parameter_layout.n_p)
+    c, labels = part_clearances(model, avoidance, q, p)
+    return ca.Function("clearances", [q, p], [c], ["q", "p"], ["clearance"]), labels
 
 
-def potential_sx(model, avoidance: Avoidance, q):
+def potential_sx(model, avoidance: Avoidance, q, p):
     """Σ U(ρ) over all part elements and obstacles (the obstacle term of the running cost)."""
-    c, _ = part_clearances(model, avoidance, q)
+    c, _ = part_clearances(model, avoidance, q, p)
     U = smooth_potential if avoidance.potential is PotentialKind.SMOOTH else khatib_potential
     # below ρ0/4 the potential continues as its quadratic Taylor polynomial: penetration stays penalised,
     # with curvature bounded enough for Newton's method (the clearance report catches any collision)
     return ca.sum1(U(c, avoidance.eta, avoidance.rho0, rho_min=RHO_MIN_FRACTION * avoidance.rho0))
 
 
-def clearance_report(model, avoidance: Avoidance, t: np.ndarray, x: np.ndarray) -> dict:
+def clearance_report(model, avoidance: Avoidance, t: np.ndarray, x: np.ndarray, payload=None) -> dict:
     """Smallest clearance of each part over the trajectory, when and from which obstacle.
 
+    ``payload`` = [m_p, J_p] (the configured one when None) fixes the mode basis of the deflected links.
     Returns ``{"min_clearance_m", "part", "time_s", "collides", "parts": {part: {...}}}``.
     """
     fn, labels = clearance_function(model, avoidance)
     q = np.asarray(x, dtype=float)[: model.layout.nq]
-    C = np.array(fn.map(q.shape[1])(q))  # (n, N)
+    p = model.parameters(payload)
+    C = np.array(fn.map(q.shape[1])(q, np.repeat(p[:, None], q.shape[1], axis=1)))  # (n, N)
     if not np.all(np.isfinite(C)):
         raise InputError("clearance: the trajectory's states give NaN positions (the states are not finite)")
     per_obstacle = len(labels) // len(avoidance.obstacles)

@@ -11,11 +11,26 @@ Estimation Using Nonlinear Programming*, 2nd ed., SIAM 2010, section 4.6):
   x_{k+1} − x_k = h/6·(f_k + 4 f_m + f_{k+1}), cost by Simpson's rule; fourth
   order, the same order as solve_bvp's Lobatto IIIA collocation.
 
+The dynamics are imposed in *implicit* form by default: the accelerations a
+(nv per point) are decision variables beside x and u, the defects use
+ẋ = [B(q)·v; a], and the reduced equations of motion M_r(q)·a = h(x) + S·u
+are constraints at every point (:attr:`Dynamics.IMPLICIT`). Nothing is then
+inverted symbolically, and IPOPT's exact Hessian needs only second
+derivatives of the compact virtual-power form of the Lagrangian
+(:mod:`madl.model.dynamics`), not of f = M_r⁻¹(…). ``Dynamics.EXPLICIT``
+collocates f itself (the mass-matrix inverse written out), as a cross-check.
+
 The motor envelopes are hard path constraints at every collocation point,
-linear in (u, ω): −K1 <= u + K2·ω <= K1 (eq. 3.6). f is evaluated over all
-points in one mapped call; the NLP functions (with IPOPT's exact Hessian) can
-use f compiled once with its derivatives (:mod:`madl.codegen`); the library
-does not depend on the mesh, so one compile serves every mesh size.
+linear in (u, ω): −K1 <= u + K2·ω <= K1 (eq. 3.6). The dynamics are
+evaluated over all points in one mapped call of a Function compiled once with
+its derivatives (:mod:`madl.codegen`); the library does not depend on the
+mesh or the payload, so one compile serves every mesh size and payload.
+
+The objective is J (eq. 3.1) at the spec's payload, or, for a spec with
+:class:`~madl.ocp.problem.MaxPayload`, −m_p + effort_weight·J with m_p a
+decision variable (the feasible MADL). The mode basis is then the one of the
+spec's payload, held fixed in the NLP (:func:`madl.payload.feasible.max_feasible_payload`
+iterates the NLP until the basis and the payload found agree).
 
 Costate estimate: with the defect written as x_{k+1} − x_k − (quadrature), the
 multiplier λ_k of interval k's (Simpson) defect approximates −ψ(t_{k+½}) (the
@@ -45,12 +60,25 @@ from madl.ocp.method import Method
 from madl.ocp.result import RawSolution, SolveStatus, Trajectory
 from madl.ocp.verdict import finish
 
-__all__ = ["Scheme", "DirectOptions", "solve_direct", "initial_guess"]
+__all__ = ["Scheme", "Dynamics", "DirectOptions", "solve_direct", "initial_guess"]
 
 
 class Scheme(enum.Enum):
     TRAPEZOIDAL = "trapezoidal"
     HERMITE_SIMPSON = "hermite-simpson"
+
+
+class Dynamics(enum.Enum):
+    """How the transcription imposes the equations of motion."""
+
+    AUTO = "auto"  # explicit for rigid links, implicit for flexible ones (see DirectOptions.dynamics)
+    IMPLICIT = "implicit"  # accelerations as variables, M_r(q)·a = h + S·u as constraints
+    EXPLICIT = "explicit"  # ẋ = f(x, u) with the mass-matrix inverse written out
+
+    def resolve(self, model) -> "Dynamics":
+        if self is Dynamics.AUTO:
+            return Dynamics.IMPLICIT if model.layout.n_flex else Dynamics.EXPLICIT
+        return self
 
 
 @dataclass(frozen=True)
@@ -78,6 +106,15 @@ class DirectOptions:
         with a post at (1.0, 0.86) m, bounds imposed), while from the
         obstacle-free optimum it converges in ~30 iterations. The result's
         message says so.
+    dynamics
+        Implicit (accelerations as variables) or explicit (f) equations of motion. AUTO (the default)
+        takes the explicit form for rigid links and the implicit one for flexible links. The two are
+        the same discrete problem, but IPOPT's path differs. With flexible links the explicit f and
+        its Hessian are what made the solves slow (the mass matrix inverted symbolically); with rigid
+        links they are small, and the explicit form, measured from the same starts, reached the
+        better optimum: rigid case 1, feasible NLP from the unbounded optimum, 24.30 kg (explicit)
+        against 21.27 kg (implicit), both local maxima; the three-link arm around a post, J = 14.69
+        (explicit) against a J = 153 detour whose replay misses the goal (implicit).
     """
 
     scheme: Scheme = Scheme.HERMITE_SIMPSON
@@ -90,6 +127,7 @@ class DirectOptions:
     replay: bool = True
     ipopt: tuple = ()
     seed_without_obstacles: bool = True
+    dynamics: Dynamics = Dynamics.AUTO
 
     def __post_init__(self):
         for pair in self.ipopt:
@@ -146,35 +184,52 @@ _TRANSCRIPTIONS: dict = {}  # the last two NLPs built, keyed by everything they 
 
 
 class _Transcription:
-    """The NLP of one spec, scheme and mesh (built once, solved many times)."""
+    """The NLP of one spec, scheme and mesh (built once, solved for many payloads and guesses)."""
 
-    def __init__(self, spec: OcpSpec, options: DirectOptions, n: int, payload_range: tuple[float, float] | None = None,
-                 effort_weight: float = 0.0):
+    def __init__(self, spec: OcpSpec, options: DirectOptions, n: int):
         lay = spec.layout
+        model = spec.model
         self.spec, self.options, self.n = spec, options, n
         hs = options.scheme is Scheme.HERMITE_SIMPSON
+        self.dynamics = options.dynamics.resolve(model)
+        implicit = self.dynamics is Dynamics.IMPLICIT
+        self.implicit = implicit
         self.t = _points(options.scheme, spec.tf, n)
         m = self.t.size
         h = spec.tf / n
         X = ca.MX.sym("X", lay.nx, m)
         U = ca.MX.sym("U", lay.nu, m)
-        p = ca.MX.sym("p", 2)
-        self.payload_free = payload_range is not None
-        if self.payload_free:  # m_p becomes a decision variable; p[1] (J_p) stays a parameter
+        A = ca.MX.sym("A", lay.nv, m) if implicit else None
+        p = ca.MX.sym("p", model.parameter_layout.n_p)
+        objective = spec.max_payload
+        self.payload_free = objective is not None
+        if self.payload_free:
+            # m_p becomes a decision variable; J_p and the basis numbers stay parameters (the basis of the
+            # spec's payload, which max_feasible_payload brings to the payload found)
             m_p = ca.MX.sym("m_p")
-            p_model = ca.vertcat(m_p, p[1])
+            p_model = ca.vertcat(m_p, p[1:])
         else:
             p_model = p
-        f = spec.model.functions.f
+        P = ca.repmat(p_model, 1, m)
         self.compile_time_s = 0.0
-        if options.compile:
-            start = time.perf_counter()
-            f = compiled_with_derivatives(f)
-            self.compile_time_s = time.perf_counter() - start
-        F = f.map(m)(X, U, ca.repmat(p_model, 1, m))
+        start = time.perf_counter()
+        if implicit:
+            lag = model.lagrangian
+            xs, as_ = lag.x, ca.SX.sym("a", lay.nv)
+            rates = ca.Function("rates", [xs, as_], [ca.vertcat(lag.qd, as_)])  # ẋ = [B(q) v; a]
+            residual = model.functions.residual  # M_r a − h − S u, the compact form
+            if options.compile:
+                residual = compiled_with_derivatives(residual)
+            F = rates.map(m)(X, A)
+            R = residual.map(m)(X, A, U, P)
+        else:
+            f = compiled_with_derivatives(model.functions.f) if options.compile else model.functions.f
+            F = f.map(m)(X, U, P)
+        self.compile_time_s = time.perf_counter() - start
         xs, us = ca.SX.sym("x", lay.nx), ca.SX.sym("u", lay.nu)
-        Lfun = ca.Function("L", [xs, us], [spec.running_cost_sx(xs, us)])
-        Lall = Lfun.map(m)(X, U)
+        ps = ca.SX.sym("p", model.parameter_layout.n_p)
+        Lfun = ca.Function("running_cost", [xs, us, ps], [spec.running_cost_sx(xs, us, ps)])
+        Lall = Lfun.map(m)(X, U, P)
         if hs:
             k, mid, k1 = slice(0, m - 1, 2), slice(1, m, 2), slice(2, m, 2)
             d_mid = X[:, mid] - 0.5 * (X[:, k] + X[:, k1]) - h / 8 * (F[:, k] - F[:, k1])
@@ -195,27 +250,25 @@ class _Transcription:
         if self.payload_free:
             # maximise m_p; a small effort term makes the torques unique (the maximum itself is
             # then polished by a fixed-payload solve, see madl.payload.feasible)
-            J = -m_p + effort_weight * J
-        groups = [("dynamics defects", sum(self.defect_sizes))]
+            J = -m_p + objective.effort_weight * J
         g = list(defects)
-        phi = spec.functions()["Phi"](X[:, -1])
+        self.n_eom = lay.nv * m if implicit else 0
+        if implicit:
+            g.append(ca.vec(R))  # the equations of motion at every point
+        phi = spec.functions()["Phi"](X[:, -1], p_model)
         g.append(phi)
-        groups.append(("terminal", phi.shape[0]))
         self.bounded = spec.impose_bounds and spec.bounds is not None
         if self.bounded:
             K2 = ca.DM(spec.bounds.slope)
             omega = X[lay.x_actuated_speeds, :]
             g.append(ca.vec(U + ca.repmat(K2, 1, m) * omega))
-            groups.append(("motor bounds", lay.nu * m))
         self.n_clearance = 0
         if spec.avoidance is not None and spec.avoidance.method is AvoidMethod.CONSTRAINT:
-            cfun, self.clearance_labels = clearance_function(spec.model, spec.avoidance)
+            cfun, self.clearance_labels = clearance_function(model, spec.avoidance)
             self.n_clearance = cfun.size1_out(0)
-            g.append(ca.vec(cfun.map(m)(X[: lay.nq, :])))  # clearance >= margin at every collocation point
-            groups.append(("clearance", self.n_clearance * m))
-        self.groups = groups
+            g.append(ca.vec(cfun.map(m)(X[: lay.nq, :], P)))  # clearance >= margin at every point
         self.weights = weights
-        w = ca.vertcat(ca.vec(X), ca.vec(U), *([m_p] if self.payload_free else []))
+        w = ca.vertcat(ca.vec(X), ca.vec(U), *([ca.vec(A)] if implicit else []), *([m_p] if self.payload_free else []))
         nlp = {"x": w, "p": p, "f": J, "g": ca.vertcat(*g)}
         ipopt = {
             "ipopt.tol": options.tol,
@@ -232,9 +285,9 @@ class _Transcription:
         lbx, ubx = -np.inf * np.ones(nw), np.inf * np.ones(nw)
         lbx[: lay.nx], ubx[: lay.nx] = spec.x0, spec.x0  # x at t = 0 fixed
         if self.payload_free:
-            lbx[-1], ubx[-1] = payload_range
-        lbg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
-        ubg = [np.zeros(sum(self.defect_sizes)), np.zeros(phi.shape[0])]
+            lbx[-1], ubx[-1] = objective.m_min, objective.m_max
+        n_eq = sum(self.defect_sizes) + self.n_eom + phi.shape[0]
+        lbg, ubg = [np.zeros(n_eq)], [np.zeros(n_eq)]
         if self.bounded:
             K1 = np.tile(spec.bounds.stall_torque, m)
             lbg.append(-K1)
@@ -246,6 +299,19 @@ class _Transcription:
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.m = m
 
+    def start(self, spec: OcpSpec, guess: Trajectory | None) -> np.ndarray:
+        """The NLP's starting point: the guess (or the straight-line blend), with its accelerations."""
+        lay = spec.layout
+        x, u = initial_guess(spec, self.t, guess)
+        parts = [x.ravel(order="F"), u.ravel(order="F")]
+        if self.implicit:
+            a = np.asarray(spec.model.f(x, u, spec.payload))[lay.nq :]  # consistent with the dynamics
+            parts.append(a.ravel(order="F"))
+        if self.payload_free:
+            mp = spec.max_payload
+            parts.append(np.array([np.clip(spec.payload[0], mp.m_min, mp.m_max)]))
+        return np.concatenate(parts)
+
 
 def solve_direct(
     spec: OcpSpec,
@@ -254,17 +320,16 @@ def solve_direct(
     guess: Trajectory | None = None,
     raise_on_failure: bool = True,
     progress: Callable[[str], None] | None = None,
-    payload_range: tuple[float, float] | None = None,
-    effort_weight: float = 1e-3,
 ) -> Trajectory:
-    """Solve the spec by direct collocation.
+    """Solve the spec by direct collocation (the same signature as :func:`~madl.ocp.indirect.solve_indirect`).
 
     Parameters
     ----------
     spec
-        The problem.
+        The problem; with ``spec.max_payload`` the payload is maximised instead of J minimised
+        (the feasible MADL, :mod:`madl.payload.feasible`), and the result carries the m_p found.
     options
-        Scheme, mesh, tolerances.
+        Scheme, mesh, tolerances, implicit or explicit dynamics.
     guess
         An earlier trajectory to start from (any mesh; interpolated), else a
         smooth rest-to-rest blend of start and goal.
@@ -273,10 +338,6 @@ def solve_direct(
         returning a failed Trajectory.
     progress
         Called with a one-line description of each stage (for a live display).
-    payload_range
-        (min, max) [kg]: make m_p a decision variable and *maximise* it, with
-        ``effort_weight``·J added to make the torques unique (the feasible
-        MADL, :mod:`madl.payload.feasible`). The result carries the m_p found.
 
     Returns
     -------
@@ -285,8 +346,10 @@ def solve_direct(
         are infeasible, or the replay missed the goal.
     """
     options = options or DirectOptions()
+    if not isinstance(options, DirectOptions):
+        raise InputError(f"options: solve_direct takes DirectOptions, got {type(options).__name__}")
     seed = None
-    seeding = (guess is None and spec.avoidance is not None and not spec.potential_active and payload_range is None
+    seeding = (guess is None and spec.avoidance is not None and not spec.potential_active and spec.max_payload is None
                and options.seed_without_obstacles)
     if seeding:
         (progress or (lambda text: None))("seeding: the same problem without the obstacles")
@@ -304,24 +367,22 @@ def solve_direct(
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), spec.avoidance, options.scheme,
-           options.tol, options.max_iter, options.compile, options.print_level, options.ipopt, n, payload_range,
-           effort_weight)
+           options.dynamics, options.tol, options.max_iter, options.compile, options.print_level, options.ipopt, n,
+           spec.max_payload)
     say = progress or (lambda text: None)
     tr = _TRANSCRIPTIONS.get(key)
-    if tr is None:
-        say(f"building the NLP ({options.scheme.value}, {n} intervals)")
-        tr = _Transcription(spec, options, n, payload_range, effort_weight)
+    if tr is None or tr.spec.model is not spec.model:
+        say(f"building the NLP ({options.scheme.value}, {options.dynamics.resolve(spec.model).value} dynamics, "
+            f"{n} intervals)")
+        tr = _Transcription(spec, options, n)
         # keep two NLPs per process (they are large): a constrained solve and its obstacle-free seed
         while len(_TRANSCRIPTIONS) >= 2:
             _TRANSCRIPTIONS.pop(next(iter(_TRANSCRIPTIONS)))
         _TRANSCRIPTIONS[key] = tr
     start = time.perf_counter()
-    x_init, u_init = initial_guess(spec, tr.t, guess)
-    w0 = np.concatenate([x_init.ravel(order="F"), u_init.ravel(order="F")])
-    if tr.payload_free:
-        w0 = np.append(w0, np.clip(spec.payload[0], *payload_range))
+    w0 = tr.start(spec, guess)
     say(f"IPOPT on {n} {options.scheme.value} intervals")
-    sol = tr.solver(x0=w0, p=spec.payload, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
+    sol = tr.solver(x0=w0, p=spec.p, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
     stats = tr.solver.stats()
     wall = time.perf_counter() - start
     w = np.array(sol["x"]).ravel()
@@ -329,6 +390,7 @@ def solve_direct(
     lam_g = np.array(sol["lam_g"]).ravel()
     X = w[: lay.nx * tr.m].reshape(lay.nx, tr.m, order="F")
     U = w[lay.nx * tr.m : (lay.nx + lay.nu) * tr.m].reshape(lay.nu, tr.m, order="F")
+    effort_weight = spec.max_payload.effort_weight if tr.payload_free else None
     if tr.payload_free:
         spec = spec.with_payload(float(w[-1]), float(spec.payload[1]))
     nd = sum(tr.defect_sizes)
@@ -337,7 +399,7 @@ def solve_direct(
     t_mid = (np.arange(tr.n) + 0.5) * spec.tf / tr.n
     lam = np.vstack([np.interp(tr.t, t_mid, row) for row in lam_blk])
     violations = _violations(tr, spec, g)
-    collocation = float(np.max(np.abs(g[:nd]))) if nd else 0.0
+    collocation = float(np.max(np.abs(g[: nd + tr.n_eom]))) if nd else 0.0
     status_text = stats.get("return_status", "unknown")
     converged = bool(stats.get("success", False))
     if converged:
@@ -354,7 +416,7 @@ def solve_direct(
         message += "; the solve without the obstacles failed, so it started from the default guess"
     raw = RawSolution(
         method=Method.DIRECT,
-        scheme=options.scheme.value,
+        scheme=f"{options.scheme.value} ({tr.dynamics.value} dynamics)",
         t=tr.t.copy(),
         x=X,
         u=U,
@@ -410,6 +472,11 @@ def _violations(tr: _Transcription, spec: OcpSpec, g: np.ndarray) -> list[tuple[
         k = int(np.argmax(d))
         out.append(("dynamics defects", float(d[k]), f" ({lay.x_names[k % lay.nx]})"))
     offset = nd
+    if tr.n_eom:
+        r = np.abs(g[offset : offset + tr.n_eom])
+        k = int(np.argmax(r))
+        out.append(("equations of motion", float(r[k]), f" ({lay.v_names[k % lay.nv]} row, t = {tr.t[k // lay.nv]:.3f} s)"))
+        offset += tr.n_eom
     n_term = spec.terminal.n_conditions
     e = g[offset : offset + n_term]
     names = spec.terminal_names()

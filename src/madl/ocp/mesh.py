@@ -39,12 +39,15 @@ def rest_frequencies(model: Model, q: np.ndarray, payload: np.ndarray) -> np.nda
     lay = model.layout
     if lay.n_flex == 0:
         return np.zeros(0)
-    x = ca.SX.sym("x", lay.nx)
-    h = model.functions.bias(x, ca.DM(payload))
-    # stiffness in the coordinates matching v: q[n_base:] (wheels, joints, flex)
-    K = -ca.jacobian(h, x[lay.n_base : lay.nq])
+    key = ("rest_stiffness",)
+    if key not in model._maps:  # built once per model
+        x = ca.SX.sym("x", lay.nx)
+        p = ca.SX.sym("p", model.parameter_layout.n_p)
+        # stiffness in the coordinates matching v: q[n_base:] (wheels, joints, flex)
+        K = -ca.jacobian(model.functions.bias(x, p), x[lay.n_base : lay.nq])
+        model._maps[key] = ca.Function("rest_stiffness", [x, p], [K])
     x_rest = np.concatenate([np.asarray(q, float), np.zeros(lay.nv)])
-    Kn = np.array(ca.Function("K", [x], [K])(x_rest))
+    Kn = np.array(model._maps[key](x_rest, model.parameters(payload)))
     M = model.mass_matrix(q, payload)
     Kn = 0.5 * (Kn + Kn.T)
     w2 = np.linalg.eigvals(np.linalg.solve(M, Kn)).real

@@ -34,7 +34,7 @@ from madl.model.layout import StateLayout
 from madl.model.model import Model
 from madl.model.task import point_state, two_link_ik
 
-__all__ = ["CostWeights", "MotorBounds", "Terminal", "OcpSpec", "build_spec", "torque_ratio"]
+__all__ = ["CostWeights", "MotorBounds", "Terminal", "MaxPayload", "OcpSpec", "build_spec", "torque_ratio"]
 
 
 @dataclass(frozen=True)
@@ -126,6 +126,28 @@ class Terminal:
 
 
 @dataclass(frozen=True)
+class MaxPayload:
+    """The objective "maximise the payload" (the feasible MADL) in place of minimising J.
+
+    m_p becomes a decision variable in [m_min, m_max] kg, the motor envelopes are constraints, and
+    ``effort_weight``·J is added to make the torques unique: minimise −m_p + effort_weight·J.
+    Only the direct method solves it (:func:`madl.ocp.direct.solve_direct`).
+    """
+
+    m_min: float = 0.0
+    m_max: float = 200.0
+    effort_weight: float = 1e-3
+
+    def __post_init__(self):
+        for name in ("m_min", "m_max", "effort_weight"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+                raise InputError(f"MaxPayload.{name} = {value!r}: must be a finite number >= 0")
+        if not self.m_max > self.m_min:
+            raise InputError(f"MaxPayload.m_max = {self.m_max} kg: must be > m_min = {self.m_min} kg")
+
+
+@dataclass(frozen=True)
 class OcpSpec:
     """A point-to-point optimal control problem (what, not how).
 
@@ -151,6 +173,9 @@ class OcpSpec:
         Terminal accuracy: h <= epsilon (eq. 3.7).
     avoidance
         Obstacles and the way to avoid them (:mod:`madl.ocp.avoidance`), or None.
+    max_payload
+        None: minimise J (eq. 3.1) at ``payload``. A :class:`MaxPayload`: maximise the payload instead
+        (``payload`` is then the start of the search and J_p stays fixed).
     """
 
     model: Model
@@ -163,6 +188,7 @@ class OcpSpec:
     payload: np.ndarray
     epsilon: float = 1e-4
     avoidance: object | None = None  # madl.ocp.avoidance.Avoidance
+    max_payload: MaxPayload | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -194,34 +220,51 @@ class OcpSpec:
 
         return self.avoidance is not None and self.avoidance.method is AvoidMethod.POTENTIAL
 
+    def maximizing_payload(self, m_max: float = 200.0, effort_weight: float = 1e-3, m_min: float = 0.0) -> "OcpSpec":
+        """The feasible-MADL problem: maximise m_p in [m_min, m_max] inside the motor envelopes."""
+        if self.bounds is None:
+            raise InputError("actuators: the feasible criterion needs motor envelopes ([actuators] stall_torque, slope)")
+        return replace(self, impose_bounds=True, max_payload=MaxPayload(m_min, m_max, effort_weight), _cache={})
+
+    def minimizing_cost(self) -> "OcpSpec":
+        """The same task with the usual objective (minimise J at ``payload``)."""
+        return replace(self, max_payload=None, _cache={})
+
     def with_bounds(self, impose: bool) -> "OcpSpec":
         if impose and self.bounds is None:
             raise ConfigError("actuators: imposing motor bounds needs an [actuators] section (stall_torque, slope)")
         return replace(self, impose_bounds=impose, _cache={})
 
     # ----------------------------------------------------------- symbolic
-    def running_cost_sx(self, x: ca.SX, u: ca.SX) -> ca.SX:
-        """L(x, u) of eq. 3.1 (symbolic)."""
+    @property
+    def p(self) -> np.ndarray:
+        """The model's parameter vector for this problem's payload (the mode basis built for it)."""
+        if "p" not in self._cache:
+            self._cache["p"] = self.model.parameters(self.payload)
+        return self._cache["p"]
+
+    def running_cost_sx(self, x: ca.SX, u: ca.SX, p) -> ca.SX:
+        """L(x, u) of eq. 3.1 (symbolic; p, the model's parameters, enters the obstacle potential)."""
         lay, w = self.layout, self.weights
         q, v = x[: lay.nq], x[lay.nq :]
         cost = 0.5 * (ca.dot(ca.DM(w.Wp) * q, q) + ca.dot(ca.DM(w.Wv) * v, v) + ca.dot(ca.DM(w.R) * u, u))
         if self.potential_active:
             from madl.ocp.avoidance import potential_sx
 
-            cost = cost + potential_sx(self.model, self.avoidance, q)  # eq. 3.11
+            cost = cost + potential_sx(self.model, self.avoidance, q, p)  # eq. 3.11
         return cost
 
     def omega_sx(self, x: ca.SX) -> ca.SX:
         lay = self.layout
         return x[lay.x_actuated_speeds]
 
-    def terminal_error_sx(self, x: ca.SX) -> ca.SX:
-        """Φ(x) (symbolic), zero at the goal."""
+    def terminal_error_sx(self, x: ca.SX, p) -> ca.SX:
+        """Φ(x) (symbolic), zero at the goal; p (the model's parameters) enters an end-effector goal."""
         T = self.terminal
         idx = np.flatnonzero(T.fixed)
         parts = [x[[int(i) for i in idx]] - ca.DM(T.x_goal[idx])]
         if T.tip_goal is not None:
-            parts.append(self.model.functions.tip(x[: self.layout.nq]) - ca.DM(T.tip_goal))
+            parts.append(self.model.functions.tip(x[: self.layout.nq], p) - ca.DM(T.tip_goal))
         return ca.vertcat(*parts)
 
     def terminal_names(self) -> list[str]:
@@ -231,20 +274,21 @@ class OcpSpec:
         return names
 
     def functions(self) -> dict[str, ca.Function]:
-        """Cached CasADi Functions: L(x,u), Phi(x), dPhi/dx."""
+        """Cached CasADi Functions: L(x, u, p), Phi(x, p), dPhi/dx(x, p) (p: the model's parameters)."""
         if "running_cost" not in self._cache:
             lay = self.layout
             x, u = ca.SX.sym("x", lay.nx), ca.SX.sym("u", lay.nu)
-            phi = self.terminal_error_sx(x)
-            self._cache["running_cost"] = ca.Function("running_cost", [x, u], [self.running_cost_sx(x, u)])
-            self._cache["Phi"] = ca.Function("terminal_error", [x], [phi])
-            self._cache["dPhi"] = ca.Function("terminal_jacobian", [x], [ca.jacobian(phi, x)])
+            p = ca.SX.sym("p", self.model.parameter_layout.n_p)
+            phi = self.terminal_error_sx(x, p)
+            self._cache["running_cost"] = ca.Function("running_cost", [x, u, p], [self.running_cost_sx(x, u, p)])
+            self._cache["Phi"] = ca.Function("terminal_error", [x, p], [phi])
+            self._cache["dPhi"] = ca.Function("terminal_jacobian", [x, p], [ca.jacobian(phi, x)])
         return self._cache
 
     # ------------------------------------------------------------ numeric
     def terminal_error(self, x_final: np.ndarray) -> np.ndarray:
         """Φ(x_final) (n_conditions,)."""
-        return np.array(self.functions()["Phi"](np.asarray(x_final, dtype=float))).ravel()
+        return np.array(self.functions()["Phi"](np.asarray(x_final, dtype=float), self.p)).ravel()
 
     def accuracy(self, x_final: np.ndarray) -> float:
         """h = ½‖Φ(x_final)‖² (eq. 3.7 with unit weights)."""
@@ -265,9 +309,11 @@ class OcpSpec:
                 from madl.ocp.avoidance import potential_sx
 
                 qs = ca.SX.sym("q", lay.nq)
-                self._cache["U_obs"] = ca.Function("obstacle_potential", [qs],
-                                                   [potential_sx(self.model, self.avoidance, qs)])
-            terms["obstacle"] = np.array(self._cache["U_obs"].map(q.shape[1])(q)).ravel()
+                ps = ca.SX.sym("p", self.model.parameter_layout.n_p)
+                self._cache["U_obs"] = ca.Function("obstacle_potential", [qs, ps],
+                                                   [potential_sx(self.model, self.avoidance, qs, ps)])
+            n = q.shape[1]
+            terms["obstacle"] = np.array(self._cache["U_obs"].map(n)(q, np.repeat(self.p[:, None], n, axis=1))).ravel()
         return terms
 
 
@@ -277,7 +323,7 @@ def _goal_guess_free(model: Model, cfg: RobotConfig, x_start: np.ndarray) -> np.
     goal = cfg.task.goal
     q = x_start[: lay.nq].copy()
     q[lay.q_flex] = 0.0
-    tip_start = model.tip(x_start[: lay.nq])
+    tip_start = model.tip(x_start[: lay.nq])  # at the configured payload: only a guess
     target = np.asarray(goal.end_effector, dtype=float)
     lengths = tuple(link.length for link in model.params.links)
     if lay.fixed_base:
@@ -366,7 +412,7 @@ def _check_poses(spec: "OcpSpec", av) -> None:
     if spec.terminal.tip_goal is None:  # a free goal's pose is only a guess: only its tip is fixed
         poses.append(("goal", spec.terminal.x_goal))
     for which, x in poses:
-        rep = clearance_report(spec.model, av, np.zeros(1), x[:, None])
+        rep = clearance_report(spec.model, av, np.zeros(1), x[:, None], spec.payload)
         part = rep["part"]
         k = rep["parts"][part]["obstacle"]
         o = av.obstacles[k]

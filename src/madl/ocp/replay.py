@@ -45,7 +45,8 @@ def replay(
     order = np.argsort(t_all, kind="stable")
     # CVODES runs in C (no Python call per step): 11x faster than LSODA on paper case 1, same tolerances
     sim = simulate(spec.model, spec.x0, TorqueTable(t, u), float(t[-1]), payload=spec.payload, t_eval=t_all[order],
-                   method=Integrator.CVODES, rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile)
+                   method=Integrator.CVODES, rtol=REPLAY_RTOL, atol=REPLAY_ATOL, compile=compile,
+                   diagnostics=False)
     if not sim.success:
         err = np.full(spec.terminal.n_conditions, np.inf)
         return Replay(h=float("inf"), terminal_error=err, max_state_deviation=float("inf"),

@@ -76,12 +76,12 @@ def _clearance(spec, t, x, rep: Replay | None) -> dict:
     """Each part's smallest clearance on the solver's grid and, between its points, on the replayed motion."""
     from madl.ocp.avoidance import clearance_report
 
-    on_grid = clearance_report(spec.model, spec.avoidance, t, x)
+    on_grid = clearance_report(spec.model, spec.avoidance, t, x, spec.payload)
     if rep is None or rep.x_between is None or not np.all(np.isfinite(rep.x_between)):
         why = "not checked (no replay)" if rep is None else "not checked: the replay failed"
         return {**on_grid, "between_points": why, "min_clearance_on_grid_m": on_grid["min_clearance_m"]}
     t_mid = 0.5 * (t[:-1] + t[1:])
-    between = clearance_report(spec.model, spec.avoidance, t_mid, rep.x_between)
+    between = clearance_report(spec.model, spec.avoidance, t_mid, rep.x_between, spec.payload)
     worst = between if between["min_clearance_m"] < on_grid["min_clearance_m"] else on_grid
     parts = {name: min(on_grid["parts"][name], between["parts"][name], key=lambda r: r["min_clearance_m"])
              for name in on_grid["parts"]}

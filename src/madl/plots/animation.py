@@ -60,13 +60,13 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
     q = np.vstack([np.interp(times, traj.t, row) for row in traj.x[: lay.nq]])
     q_draw = q.copy()
     q_draw[lay.q_flex] *= deflection_scale
-    tip = model.tip(q)
+    tip = model.tip(q, traj.payload)
     ratio = None if traj.torque_ratio is None else traj.torque_ratio
 
     fig = Figure(figsize=(9, 5))
     FigureCanvasAgg(fig)  # the writers grab frames from an Agg canvas
     ax = fig.add_axes([0.08, 0.1, 0.58, 0.8])
-    allpts = np.hstack([model.body_points(q_draw[:, k]) for k in (0, frames // 2, frames - 1)])
+    allpts = np.hstack([model.body_points(q_draw[:, k], traj.payload) for k in (0, frames // 2, frames - 1)])
     pad = 0.4
     xlim = (allpts[0].min() - pad, allpts[0].max() + pad)
     ylim = (allpts[1].min() - pad, allpts[1].max() + pad)
@@ -79,7 +79,7 @@ def animate_trajectory(model: Model, traj: Trajectory, path: str | Path, *, fmt:
             if influence:
                 ax.add_patch(Circle(centre, radius + influence, fill=False, ls=":", color="0.4"))
         ax.plot(tip[0, : k + 1], tip[1, : k + 1], "-", color="tab:blue", lw=1.2)
-        draw_robot(ax, model, q_draw[:, k], color="tab:green")
+        draw_robot(ax, model, q_draw[:, k], color="tab:green", payload=traj.payload)
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
         ax.set_aspect("equal")

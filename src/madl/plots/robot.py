@@ -9,7 +9,7 @@ from __future__ import annotations
 from matplotlib.figure import Figure
 import numpy as np
 
-from madl.model.dynamics import SAMPLES_PER_LINK
+from madl.model.parameters import SAMPLES_PER_LINK
 from madl.model.model import Model
 
 __all__ = ["draw_robot", "simulation_figure"]
@@ -21,9 +21,13 @@ def _subplots(*args, figsize=(8, 6), **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
-def draw_robot(ax, model: Model, q: np.ndarray, color: str = "k", label: str | None = None, alpha: float = 1.0):
-    """Draw base outline, deflected links, joints and payload at configuration ``q`` (nq,)."""
-    pts = model.body_points(q)
+def draw_robot(ax, model: Model, q: np.ndarray, color: str = "k", label: str | None = None, alpha: float = 1.0,
+               payload=None):
+    """Draw base outline, deflected links, joints and payload at configuration ``q`` (nq,).
+
+    ``payload`` = [m_p, J_p] picks the mode basis the links deflect in (the configured one when None).
+    """
+    pts = model.body_points(q, payload)
     labels = model.point_labels
     idx = {name: k for k, name in enumerate(labels)}
     lay = model.layout
@@ -41,7 +45,7 @@ def draw_robot(ax, model: Model, q: np.ndarray, color: str = "k", label: str | N
 
 
 def simulation_figure(model: Model, t: np.ndarray, x: np.ndarray, u: np.ndarray,
-                      tip_deflection: np.ndarray | None = None, title: str = ""):
+                      tip_deflection: np.ndarray | None = None, title: str = "", payload=None):
     """Four panels: paths in the plane with the robot at start and end, joint angles, torques,
     and tip deflections (when given) or flexible coordinates.
 
@@ -56,12 +60,12 @@ def simulation_figure(model: Model, t: np.ndarray, x: np.ndarray, u: np.ndarray,
     fig, axes = _subplots(2, 2, figsize=(11, 8))
     ax = axes[0, 0]
     q = x[: lay.nq]
-    tip = model.tip(q)
+    tip = model.tip(q, payload)
     if not lay.fixed_base:
         ax.plot(q[0], q[1], "-", color="tab:blue", label="mount point F")
     ax.plot(tip[0], tip[1], "-", color="tab:red", label="end effector")
-    draw_robot(ax, model, q[:, 0], color="0.4", label="start")
-    draw_robot(ax, model, q[:, -1], color="k", label="end")
+    draw_robot(ax, model, q[:, 0], color="0.4", label="start", payload=payload)
+    draw_robot(ax, model, q[:, -1], color="k", label="end", payload=payload)
     ax.set_aspect("equal")
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")

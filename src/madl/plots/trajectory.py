@@ -62,14 +62,14 @@ def _draw_paths(ax, items, obstacles=()) -> None:
         lay = model.layout
         c = _color(label, k)
         q = traj.x[: lay.nq]
-        tip = model.tip(q)
+        tip = model.tip(q, traj.payload)
         if not lay.fixed_base:
             ax.plot(q[0], q[1], "--", color=c, lw=1.2, label=f"F ({label})")
         ax.plot(tip[0], tip[1], "-", color=c, lw=1.8, label=f"end effector ({label})")
         if k == 0:
-            draw_robot(ax, model, q[:, 0], color="0.35")
+            draw_robot(ax, model, q[:, 0], color="0.35", payload=traj.payload)
             ax.annotate("A", tip[:, 0], textcoords="offset points", xytext=(6, 6))
-        draw_robot(ax, model, q[:, -1], color=c, alpha=0.8)
+        draw_robot(ax, model, q[:, -1], color=c, alpha=0.8, payload=traj.payload)
         if k == 0:
             ax.annotate("B", tip[:, -1], textcoords="offset points", xytext=(6, 6))
     if len(obstacles):
@@ -80,7 +80,7 @@ def _draw_paths(ax, items, obstacles=()) -> None:
             idx = {name: j for j, name in enumerate(model.point_labels)}
             corners = [idx["corner_fl"], idx["corner_fr"], idx["corner_rr"], idx["corner_rl"], idx["corner_fl"]]
             for j in np.linspace(0, traj.t.size - 1, 9).astype(int)[1:-1]:
-                pts = model.body_points(traj.x[: model.layout.nq, j])[:, corners]
+                pts = model.body_points(traj.x[: model.layout.nq, j], traj.payload)[:, corners]
                 ax.plot(pts[0], pts[1], color=_color(label, k), lw=0.6, alpha=0.35)
     for centre, radius in obstacles:
         ax.add_patch(Circle(centre, radius, color="k", alpha=0.6))

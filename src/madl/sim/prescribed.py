@@ -265,9 +265,11 @@ def simulate_prescribed(
         Integrator, tolerances and number of output times.
     """
     lay = model.layout
-    p = model.default_payload if payload is None else np.asarray(payload, dtype=float)
-    if p.shape != (2,) or not np.all(np.isfinite(p)) or np.any(p < 0):
-        raise InputError(f"payload = {p.tolist()} (kg, kg·m²): must be two finite values >= 0")
+    p = model.default_payload if payload is None else np.asarray(payload, dtype=float).ravel()
+    if p.shape != (2,):
+        raise InputError(f"payload = {p.tolist()}: must be [m_p (kg), J_p (kg·m²)]")
+    p = model.payload_vector(p[0], p[1])
+    theta = model.parameters(p)  # the Functions' parameters: the payload and its mode basis
     _check_motion_fits(motion, model)
     actuated, slip = _splines(motion, model)
     nb = lay.n_base + lay.n_wheels  # integrated base pose and wheel angles
@@ -297,8 +299,8 @@ def simulate_prescribed(
     def accelerations(t, z):
         q, v, aa = assemble(t, z)
         x = np.concatenate([q, v])
-        M = np.array(M_fn(q, p))
-        h = np.array(h_fn(x, p)).ravel()
+        M = np.array(M_fn(q, theta))
+        h = np.array(h_fn(x, theta)).ravel()
         af = np.linalg.solve(M[ff, ff], h[ff] - M[ff, fa] @ aa) if nf else np.zeros(0)
         return q, v, aa, af, M, h
 
@@ -324,10 +326,10 @@ def simulate_prescribed(
     defl = np.zeros((lay.n_links, sol.t.size))
     for i, link in enumerate(model.params.links):
         if link.n_modes:
-            defl[i] = X[lay.q_link_flex(i)].T @ link.basis.shape(link.length)[:, 0]
+            defl[i] = X[lay.q_link_flex(i)].T @ model.basis(i, p).shape(link.length)[:, 0]
     rigid_q = X[: lay.nq].copy()
     rigid_q[lay.q_flex] = 0.0
-    dev = np.linalg.norm(model.tip(X[: lay.nq]) - model.tip(rigid_q), axis=0) if sol.t.size else np.zeros(0)
+    dev = np.linalg.norm(model.tip(X[: lay.nq], p) - model.tip(rigid_q, p), axis=0) if sol.t.size else np.zeros(0)
     return PrescribedResult(
         t=sol.t, x=X, u=U, tip_deflection=defl, tip_deviation=np.atleast_1d(dev), lateral_slip=slip,
         status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,

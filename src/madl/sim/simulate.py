@@ -181,6 +181,7 @@ def simulate(
     n_out: int = 401,
     t_eval: np.ndarray | None = None,
     compile: bool = False,
+    diagnostics: bool = True,
 ) -> SimulationResult:
     """Integrate dx/dt = f(x, u(t), p) from ``x0`` over [0, t_final].
 
@@ -202,6 +203,9 @@ def simulate(
         Output grid: ``t_eval`` if given, else ``n_out`` uniform times.
     compile
         Use compiled f and ∂f/∂x (:mod:`madl.codegen`; compiled once, cached on disk).
+    diagnostics
+        Compute the energies, the work and the no-slip residual (CVODES only: False leaves them NaN,
+        for a replay that needs only the states).
 
     Returns
     -------
@@ -216,9 +220,11 @@ def simulate(
         raise InputError("x0 contains NaN or Inf")
     if not (np.isfinite(t_final) and t_final > 0):
         raise InputError(f"t_final = {t_final} s: must be > 0")
-    p = model.default_payload if payload is None else np.asarray(payload, dtype=float)
-    if p.shape != (2,) or not np.all(np.isfinite(p)) or np.any(p < 0):
-        raise InputError(f"payload = {p.tolist()} (kg, kg·m²): must be two finite values >= 0")
+    p = model.default_payload if payload is None else np.asarray(payload, dtype=float).ravel()
+    if p.shape != (2,):
+        raise InputError(f"payload = {p.tolist()}: must be [m_p (kg), J_p (kg·m²)]")
+    p = model.payload_vector(p[0], p[1])
+    theta = model.parameters(p)  # the Functions' parameters: the payload and its mode basis
     if torques is None:
         zero = np.zeros(lay.nu)
 
@@ -237,7 +243,7 @@ def simulate(
         raise InputError(f"t_eval: must be finite times within [0, {t_final}] s")
 
     if method is Integrator.CVODES:
-        return _simulate_cvodes(model, x0, torques, t_final, p, rtol, atol, t_eval, compile)
+        return _simulate_cvodes(model, x0, torques, t_final, p, theta, rtol, atol, t_eval, compile, diagnostics)
     if compile:
         from madl.codegen import native
 
@@ -255,14 +261,14 @@ def simulate(
     def rhs(t, z):
         x = z[:-1]
         u = np.asarray(u_of_t(t), dtype=float)
-        xdot = np.array(f_fun(x, u, p)).ravel()
+        xdot = np.array(f_fun(x, u, theta)).ravel()
         return np.append(xdot, u @ x[w_sl])
 
     def jac(t, z):
         x = z[:-1]
         u = np.asarray(u_of_t(t), dtype=float)
         J = np.zeros((lay.nx + 1, lay.nx + 1))
-        J[:-1, :-1] = np.array(jac_fun(x, u, p)[0])
+        J[:-1, :-1] = np.array(jac_fun(x, u, theta)[0])
         J[-1, w_sl] = u
         return J
 
@@ -300,7 +306,8 @@ def simulate(
     )
 
 
-def _simulate_cvodes(model: Model, x0, torques, t_final, p, rtol, atol, t_eval, compile) -> SimulationResult:
+def _simulate_cvodes(model: Model, x0, torques, t_final, p, theta, rtol, atol, t_eval, compile,
+                     diagnostics=True) -> SimulationResult:
     """simulate() with SUNDIALS CVODES through CasADi; the torque table becomes a linear interpolant."""
     import casadi as ca
 
@@ -314,16 +321,16 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, rtol, atol, t_eval, 
         tt = np.concatenate([[min(0.0, tt[0]) - 1.0], tt, [max(t_final, tt[-1]) + 1.0]])
         uu = np.hstack([uu[:, :1], uu, uu[:, -1:]])
     if compile:
-        from madl.codegen import compiled_with_derivatives
+        from madl.codegen import compiled_with_jacobian
 
-        f = compiled_with_derivatives(model.functions.f)
+        f = compiled_with_jacobian(model.functions.f)
     else:
         f = model.functions.f
     x = ca.MX.sym("x", lay.nx)
     tau = ca.MX.sym("tau")
     work = ca.MX.sym("work")
     u = ca.interpolant("torques", "linear", [tt], uu.ravel(order="F"))(tau)
-    xdot = f(x, u, ca.DM(p))
+    xdot = f(x, u, ca.DM(theta))
     omega = x[lay.x_actuated_speeds]
     dae = {"x": ca.vertcat(x, tau, work), "ode": ca.vertcat(xdot, 1.0, ca.dot(u, omega))}
     grid = t_eval[t_eval > 0.0]
@@ -349,6 +356,15 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, rtol, atol, t_eval, 
         t_out = t_eval
         ok = bool(np.all(np.isfinite(X)))
         message = message if ok else "integration failed: CVODES returned NaN or Inf"
+    if not diagnostics:
+        nan = np.full(t_out.size, np.nan)
+        return SimulationResult(
+            t=t_out, x=X, u=np.full((lay.nu, t_out.size), np.nan), kinetic=nan, potential=nan, energy=nan, work=W,
+            constraint_residual=nan, status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,
+            message=message, method=Integrator.CVODES, rtol=rtol, atol=atol, n_rhs=int(stats.get("nfevals", 0)),
+            n_jac=int(stats.get("nlinsetups", 0)), wall_time_s=wall, payload=p, x_names=lay.x_names,
+            u_names=lay.u_names,
+        )
     U = np.stack([torques(t) for t in t_out], axis=1) if t_out.size else np.zeros((lay.nu, 0))
     T, V = model.energy(X, p) if t_out.size else (np.zeros(0), np.zeros(0))
     T, V = np.atleast_1d(T), np.atleast_1d(V)

@@ -79,7 +79,7 @@ def flexural_energy(model: Model, x: np.ndarray, payload: np.ndarray) -> np.ndar
     for i, link in enumerate(model.params.links):
         if link.n_modes:
             qf = x[lay.q_link_flex(i)]
-            strain += 0.5 * np.einsum("in,ij,jn->n", qf, np.asarray(link.basis.stiffness), qf)
+            strain += 0.5 * np.einsum("in,ij,jn->n", qf, np.asarray(model.basis(i, payload).stiffness), qf)
     return kinetic + strain
 
 

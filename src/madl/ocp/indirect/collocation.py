@@ -1,0 +1,355 @@
+"""A Newton solver for large two-point boundary-value problems by Hermite–Simpson collocation.
+
+The same collocation as ``scipy.integrate.solve_bvp`` (three-stage Lobatto
+IIIA: cubic, fourth order), on a mesh t_0 < … < t_{m−1}:
+
+    y_m = (y_k + y_{k+1})/2 − h/8·(f_{k+1} − f_k)
+    c_k = y_{k+1} − y_k − h/6·(f_k + 4 f(y_m) + f_{k+1}) = 0,
+
+with *separated* boundary conditions (rows that depend on y(0) only, and rows
+that depend on y(tf) and the parameters only). Ordering the unknowns
+[y_0 … y_{m−1}, p] and the equations [bc_a, c_0 … c_{m−2}, bc_b] makes the
+Newton matrix block-banded, so an LU factorisation without column reordering
+(SuperLU, NATURAL, partial pivoting) stays inside the band: O(m·n³) time and
+O(m·n²) memory. solve_bvp's general sparse LU runs out of memory there
+(measured: the paper's robot with two modes per link, 38 equations on ~10⁴ nodes).
+
+The CSC arrays are written straight from the blocks (one copy, no sort), and
+the Newton iteration reuses a factorisation while full steps keep reducing
+the residual (chord steps).
+
+Accuracy: the residual S' − f(S) of the collocation polynomial S is measured
+between the collocation points, at the interior points τ = ½ ± √(3/28) of the
+five-point Lobatto rule (where solve_bvp measures it too), each component
+relative to its own scale 1 + max_t |f_i| over the mesh. (solve_bvp divides by
+1 + |f_i(t)| pointwise instead, which for an oscillating component is harsh
+wherever f_i crosses zero: on paper case 1 its measure stays at 0.03–0.3 for
+meshes whose replays reach the goal to h = 2e-7–2e-5.) Where it exceeds
+``residual_tol`` the interval is split (two nodes where it exceeds
+100·residual_tol, one otherwise) and Newton continues from the interpolated
+solution, up to ``max_nodes`` (``refine=False``: a fixed mesh).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+from scipy.sparse import csc_matrix
+from scipy.sparse.linalg import splu
+
+__all__ = ["BvpResult", "solve_collocation", "collocation_residuals"]
+
+
+@dataclass
+class BvpResult:
+    """What :func:`solve_collocation` returns (named like solve_bvp's result)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    p: np.ndarray | None
+    sol: Callable
+    status: int
+    message: str
+    success: bool
+    niter: int
+    rms_residuals: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+_TAU = (0.5 - np.sqrt(3.0 / 28.0), 0.5 + np.sqrt(3.0 / 28.0))
+
+
+def _collocation(fun, t, y):
+    h = np.diff(t)
+    f = fun(y)
+    ym = 0.5 * (y[:, :-1] + y[:, 1:]) - h / 8 * (f[:, 1:] - f[:, :-1])
+    fm = fun(ym)
+    c = y[:, 1:] - y[:, :-1] - h / 6 * (f[:, :-1] + 4 * fm + f[:, 1:])
+    return c, f, ym, fm
+
+
+def collocation_residuals(fun, t, y, f) -> np.ndarray:
+    """Largest scaled residual |S'_i − f_i(S)| / (1 + max_t |f_i|) of the cubic Hermite interpolant per interval.
+
+    Measured at τ = ½ ± √(3/28) of each interval (between the collocation points), max over the components.
+    """
+    spline = CubicHermiteSpline(t, y, f, axis=1)
+    h = np.diff(t)
+    scale = 1.0 + np.max(np.abs(f), axis=1, keepdims=True)
+    worst = np.zeros(t.size - 1)
+    for tau in _TAU:
+        tt = t[:-1] + tau * h
+        s, ds = spline(tt), spline(tt, 1)
+        worst = np.maximum(worst, np.max(np.abs(ds - fun(s)) / scale, axis=0))
+    return worst
+
+
+class _Pattern:
+    """CSC structure of the Newton matrix for (n, m, n_a, n_b, n_p), built once per shape."""
+
+    def __init__(self, n: int, m: int, n_a: int, n_b: int, n_p: int):
+        self.key = (n, m, n_a, n_b, n_p)
+        # column j of node k holds the rows of c_{k-1} (via d/dy_{k}) then of c_k (via d/dy_k);
+        # node 0 has bc_a's rows first, node m-1 has bc_b's rows last.
+        counts = np.full(m, 2 * n)
+        counts[0] = n_a + n
+        counts[-1] = n + n_b
+        col_nnz = np.repeat(counts, n)
+        if n_p:
+            col_nnz = np.concatenate([col_nnz, np.full(n_p, n_b)])
+        self.indptr = np.concatenate([[0], np.cumsum(col_nnz)]).astype(np.int64)
+        first = np.tile(np.concatenate([np.arange(n_a), n_a + np.arange(n)]), n)
+        mid_rows = n_a + n * (np.arange(1, m - 1)[:, None] - 1) + np.arange(2 * n)[None, :]  # (m-2, 2n)
+        middle = np.repeat(mid_rows[:, None, :], n, axis=1).ravel()
+        last = np.tile(np.concatenate([n_a + n * (m - 2) + np.arange(n), n_a + n * (m - 1) + np.arange(n_b)]), n)
+        rows = [first, middle, last]
+        if n_p:
+            rows.append(np.tile(n_a + n * (m - 1) + np.arange(n_b), n_p))
+        self.indices = np.concatenate(rows).astype(np.int32)
+        self.size = n * m + n_p
+
+
+_PATTERNS: dict = {}
+
+
+def _pattern(*key) -> _Pattern:
+    if key not in _PATTERNS:
+        _PATTERNS.clear()
+        _PATTERNS[key] = _Pattern(*key)
+    return _PATTERNS[key]
+
+
+def _newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp) -> csc_matrix:
+    """The banded Newton matrix (rows: bc_a, c_0.., bc_b; columns: y_0.., p), written directly as CSC.
+
+    ``jac_t`` returns the Jacobians *transposed*, (M, n, n) with [k] = J_kᵀ (C order): that is how the
+    compiled evaluation lays them out, and each row of a transposed block is a column of the matrix,
+    which is what CSC stores, so no block is transposed or copied on the way.
+    """
+    n, m = y.shape
+    h = np.diff(t)[:, None, None]
+    FT = jac_t(y)  # (m, n, n)
+    FmT = jac_t(ym)  # (m-1, n, n)
+    # dc_k/dy_k = −I − h/6·F_k − h/3·F_m − h²/12·F_m F_k ; dc_k/dy_{k+1} = I − h/6·F_{k+1} − h/3·F_m + h²/12·F_m F_{k+1}
+    # transposed: (F_m F_k)ᵀ = F_kᵀ F_mᵀ
+    common = FmT * (h / 3)
+    D0 = np.matmul(FT[:-1], FmT)
+    D0 *= -(h**2) / 12
+    D0 -= (h / 6) * FT[:-1]
+    D0 -= common
+    D1 = np.matmul(FT[1:], FmT)
+    D1 *= h**2 / 12
+    D1 -= (h / 6) * FT[1:]
+    D1 -= common
+    del common
+    idx = np.arange(n)
+    D0[:, idx, idx] -= 1.0
+    D1[:, idx, idx] += 1.0
+    n_a, n_b, n_p = Ja.shape[0], Jb.shape[0], Jp.shape[1]
+    pat = _pattern(n, m, n_a, n_b, n_p)
+    # node k's columns j: row j of D1[k-1]ᵀ (rows of c_{k-1}) then row j of D0[k]ᵀ (rows of c_k)
+    data = np.empty(pat.indptr[-1])
+    first = np.concatenate([Ja.T, D0[0]], axis=1).ravel()
+    last = np.concatenate([D1[-1], Jb.T], axis=1).ravel()
+    k0, k1 = first.size, first.size + (m - 2) * n * 2 * n
+    data[:k0] = first
+    middle = data[k0:k1].reshape(m - 2, n, 2 * n)
+    middle[:, :, :n] = D1[:-1]
+    middle[:, :, n:] = D0[1:]
+    data[k1 : k1 + last.size] = last
+    if n_p:
+        data[k1 + last.size :] = Jp.T.ravel()
+    return csc_matrix((data, pat.indices, pat.indptr), shape=(pat.size, pat.size))
+
+
+def _refine(t: np.ndarray, residuals: np.ndarray, tol: float) -> np.ndarray:
+    """The mesh with one node added in each interval whose residual exceeds tol, two above 100·tol."""
+    new = [t[:1]]
+    for k in range(t.size - 1):
+        a, b = t[k], t[k + 1]
+        if residuals[k] > 100 * tol:
+            new.append(np.array([a + (b - a) / 3, a + 2 * (b - a) / 3]))
+        elif residuals[k] > tol:
+            new.append(np.array([0.5 * (a + b)]))
+        new.append(np.array([b]))
+    return np.concatenate(new)
+
+
+def solve_collocation(
+    fun: Callable[[np.ndarray], np.ndarray],
+    jac_t: Callable[[np.ndarray], np.ndarray],
+    bc_a: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    bc_b: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]],
+    t: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray | None = None,
+    *,
+    tol: float = 1e-4,
+    bc_tol: float = 1e-8,
+    max_iter: int = 30,
+    refine: bool = True,
+    max_nodes: int = 100_000,
+) -> BvpResult:
+    """Solve y' = fun(y) with separated boundary conditions by collocation on ``t`` (refined where needed).
+
+    Parameters
+    ----------
+    fun, jac_t
+        (n, M) -> (n, M) and (n, M) -> (M, n, n): the ODE, and its Jacobian at M columns, *transposed*
+        ([k] = J(y_k)ᵀ; see :func:`_newton_matrix`).
+    bc_a
+        y(0) -> (residual (n_a,), d/dy(0) (n_a, n)).
+    bc_b
+        (y(tf), p) -> (residual (n_b,), d/dy(tf) (n_b, n), d/dp (n_b, k)); n_a + n_b = n + k.
+    t : (m,)
+        Initial mesh.
+    y : (n, m)
+        Initial guess.
+    p : (k,), optional
+        Unknown parameters (only in bc_b).
+    tol
+        The largest scaled residual of the interpolant between the points (see the module docstring):
+        the mesh is refined until it is met. Newton stops when the collocation equations hold to a
+        thousandth of it, |c_k|/h_k <= 1e-3·tol·(1 + max|f_i|) componentwise: on rigid case 1 a tenth
+        left the cost 2e-6 (relative) off the converged one, a thousandth 1e-9 off.
+    bc_tol
+        Boundary conditions: max residual.
+    refine, max_nodes
+        Refine the mesh where the residual exceeds ``tol``, up to ``max_nodes`` nodes.
+
+    Returns
+    -------
+    BvpResult
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.array(y, dtype=float)
+    p = np.zeros(0) if p is None else np.array(p, dtype=float)
+    stats = {"jacobians": 0, "factorizations": 0, "residuals": 0, "jacobian_s": 0.0, "lu_s": 0.0,
+             "residual_s": 0.0, "refinements": 0}
+    total_iter = 0
+    unconverged_rounds = 0
+    while True:
+        status, message, it, y, p, parts = _newton(fun, jac_t, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats)
+        total_iter += it
+        f = parts[1]
+        finite = np.all(np.isfinite(y)) and np.all(np.isfinite(f))
+        if status != 0 and not (refine and finite and status in (1, 4) and unconverged_rounds < 3):
+            break
+        # not converged on this mesh (too coarse for the solution, as solve_bvp also assumes): refine where
+        # the residual is large and go on, at most three times in a row
+        unconverged_rounds = unconverged_rounds + 1 if status != 0 else 0
+        tr = time.perf_counter()
+        res = collocation_residuals(fun, t, y, f)
+        stats["residual_s"] += time.perf_counter() - tr
+        if status == 0 and (not refine or np.max(res) <= tol):
+            break
+        t_new = _refine(t, res, tol)
+        if t_new.size == t.size:  # nothing left to refine where the residual is: a failure of Newton, not of the mesh
+            break
+        if t_new.size > max_nodes:
+            status, message = 1, f"the maximum number of mesh nodes ({max_nodes}) is exceeded"
+            break
+        y = CubicHermiteSpline(t, y, f, axis=1)(t_new)
+        t = t_new
+        stats["refinements"] += 1
+    c, f, ym, fm = parts[0], parts[1], parts[2], parts[3]
+    h = np.diff(t)
+    if np.all(np.isfinite(y)) and np.all(np.isfinite(f)):
+        spline = CubicHermiteSpline(t, y, f, axis=1)
+    else:  # a failed iteration: keep what there is, interpolated linearly (the result says it failed)
+        def spline(tt, nu=0, _t=t, _y=y):
+            return np.vstack([np.interp(tt, _t, row) for row in _y])
+    with np.errstate(invalid="ignore"):
+        rms = (collocation_residuals(fun, t, y, f) if status == 0
+               else np.max(np.abs(c) / h / (1.0 + np.max(np.abs(f), axis=1, keepdims=True)), axis=0))
+    return BvpResult(x=t, y=y, p=p if p.size else None, sol=spline, status=status, message=message,
+                     success=status == 0, niter=total_iter, rms_residuals=rms, stats=stats)
+
+
+def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats):
+    """Damped Newton with chord steps on one mesh; (status, message, iterations, y, p, parts)."""
+    n, m = y.shape
+    h = np.diff(t)
+
+    def residual(y, p):
+        tr = time.perf_counter()
+        c, f, ym, fm = _collocation(fun, t, y)
+        ra, Ja = bc_a(y[:, 0])
+        rb, Jb, Jp = bc_b(y[:, -1], p)
+        stats["residuals"] += 1
+        stats["residual_s"] += time.perf_counter() - tr
+        return np.concatenate([ra, c.ravel(order="F"), rb]), (c, f, ym, fm, Ja, Jb, Jp, ra, rb)
+
+    def converged(parts):
+        c, f, ym, fm, _, _, _, ra, rb = parts
+        scale = 1.0 + np.max(np.abs(f), axis=1, keepdims=True)  # each component's scale, as the residual's
+        col = np.abs(c) / h / scale
+        bc_res = max(np.max(np.abs(ra), initial=0.0), np.max(np.abs(rb), initial=0.0))
+        return float(np.max(col)), bc_res
+
+    r, parts = residual(y, p)
+    status, message, it = 1, "maximum number of Newton iterations reached", 0
+    lu = None
+    recompute = True
+    step_next = None  # the acceptance test's solve, reused as the next chord step
+    for it in range(1, max_iter + 1):
+        if not np.all(np.isfinite(r)):
+            status, message = 2, "the residual became NaN or Inf"
+            break
+        col, bcr = converged(parts)
+        if col <= 1e-3 * tol and bcr <= bc_tol:
+            status, message = 0, "the collocation and boundary residuals are within tolerance"
+            it -= 1
+            break
+        if recompute:
+            tj = time.perf_counter()
+            _, _, ym, _, Ja, Jb, Jp, _, _ = parts
+            J = _newton_matrix(jac, t, y, ym, Ja, Jb, Jp)
+            stats["jacobians"] += 1
+            stats["jacobian_s"] += time.perf_counter() - tj
+            tl = time.perf_counter()
+            try:
+                lu = splu(J, permc_spec="NATURAL", diag_pivot_thresh=1.0, options={"SymmetricMode": False})
+            except RuntimeError as exc:
+                status, message = 3, f"singular Newton matrix ({exc})"
+                break
+            stats["factorizations"] += 1
+            stats["lu_s"] += time.perf_counter() - tl
+            fresh = True
+            step_next = None
+        step = lu.solve(r) if step_next is None else step_next
+        cost = float(step @ step)
+        alpha = 1.0
+        accepted = False
+        for _ in range(8):
+            y_new, p_new = y - alpha * step[: n * m].reshape(n, m, order="F"), p - alpha * step[n * m :]
+            r_new, parts_new = residual(y_new, p_new)
+            if np.all(np.isfinite(r_new)):
+                step_new = lu.solve(r_new)
+                if float(step_new @ step_new) < (1 - 2 * alpha * 0.2) * cost:
+                    accepted = True
+                    break
+            alpha *= 0.5
+        if not accepted and not fresh:  # a stale factorisation: refresh it and try again from the same point
+            recompute = True
+            step_next = None
+            continue
+        if not accepted:
+            status, message = 4, "no damped Newton step reduces the residual (the line search failed)"
+            break
+        y, p, r, parts = y_new, p_new, r_new, parts_new
+        # chord steps while full steps reduce the residual well; a fresh Jacobian otherwise
+        recompute = alpha < 1.0 or float(step_new @ step_new) > 0.25 * cost
+        step_next = None if recompute else step_new
+        fresh = False
+    else:
+        col, bcr = converged(parts)
+        if col <= 1e-3 * tol and bcr <= bc_tol:
+            status, message = 0, "the collocation and boundary residuals are within tolerance"
+    col, bcr = converged(parts)
+    message = f"{message} (max collocation residual {col:.2g}, max boundary residual {bcr:.2g})"
+    return status, message, it, y, p, parts

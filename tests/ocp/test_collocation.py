@@ -1,0 +1,79 @@
+"""The collocation Newton engine (madl.ocp.indirect.collocation) against solve_bvp and closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from madl import build_model
+from madl.config.load import parse_config
+from madl.ocp.indirect.collocation import solve_collocation
+from madl.ocp.indirect import Engine, IndirectOptions, solve_indirect
+from madl.ocp.problem import build_spec
+from tests.ocp.problems import link_spec, two_link_free_goal_dict
+
+
+def test_linear_bvp_with_a_known_solution():
+    """y'' = −ω²y, y(0) = 0, y(1) = 1: y = sin(ωt)/sin(ω); fourth order in h."""
+    w = 3.0
+
+    def fun(y):
+        return np.vstack([y[1], -(w**2) * y[0]])
+
+    def jac_t(y):  # transposed Jacobians, one per column
+        J = np.zeros((y.shape[1], 2, 2))
+        J[:, 1, 0] = 1.0
+        J[:, 0, 1] = -(w**2)
+        return J
+
+    errors = []
+    for m in (21, 41):
+        t = np.linspace(0, 1, m)
+        sol = solve_collocation(fun, jac_t, lambda ya: (ya[:1], np.array([[1.0, 0.0]])),
+                                lambda yb, p: (yb[:1] - 1.0, np.array([[1.0, 0.0]]), np.zeros((1, 0))),
+                                t, np.zeros((2, m)), tol=1e-9, refine=False)
+        assert sol.success, sol.message
+        errors.append(np.max(np.abs(sol.y[0] - np.sin(w * t) / np.sin(w))))
+    assert 12 < errors[0] / errors[1] < 20  # 2^4 = 16: fourth order
+
+
+@pytest.mark.parametrize("spec_fn", [
+    lambda: link_spec(theta=1.0, tf=1.0),
+    lambda: link_spec(link_model="nonlinear", modes=1, theta=1.0, tf=0.6, payload=0.5),
+    lambda: build_spec(build_model(parse_config(two_link_free_goal_dict())), impose_bounds=False),
+])
+def test_collocation_engine_agrees_with_solve_bvp(spec_fn):
+    spec = spec_fn()
+    a = solve_indirect(spec, IndirectOptions(compile=False, engine=Engine.SOLVE_BVP, tol=1e-6))
+    b = solve_indirect(spec, IndirectOptions(compile=False, engine=Engine.COLLOCATION, tol=1e-6))
+    assert a.success and b.success, (a.message, b.message)
+    assert "collocation" in b.scheme
+    np.testing.assert_allclose(b.cost, a.cost, rtol=1e-6)
+    assert b.replay.h <= spec.epsilon
+
+
+def test_refinement_puts_nodes_where_the_residual_is_and_meets_the_tolerance():
+    """y' = −50(y − cos t) − sin t from y(0) = 1 has y = cos t; on [0, 1] with a boundary layer made by
+    y(0) = 0 instead: y = cos t − e^{−50 t}. A uniform 20-interval mesh misses the layer; the refined mesh
+    meets the tolerance, with its nodes gathered near t = 0."""
+    k = 50.0
+
+    def fun(y, t_of=None):
+        return np.vstack([-k * (y[0] - np.cos(y[1])) - np.sin(y[1]), np.ones(y.shape[1])])
+
+    def jac_t(y):
+        J = np.zeros((y.shape[1], 2, 2))
+        J[:, 0, 0] = -k
+        J[:, 1, 0] = -k * np.sin(y[1]) - np.cos(y[1])
+        return J
+
+    t = np.linspace(0, 1, 21)
+    y0 = np.vstack([np.zeros(21), t])
+    sol = solve_collocation(fun, jac_t, lambda ya: (ya, np.eye(2)), lambda yb, p: (np.zeros(0), np.zeros((0, 2)), np.zeros((0, 0))),
+                            t, y0, tol=1e-6)
+    assert sol.success, sol.message
+    assert sol.stats["refinements"] >= 1 and np.max(sol.rms_residuals) <= 1e-6
+    exact = np.cos(sol.x) - np.exp(-k * sol.x)
+    np.testing.assert_allclose(sol.y[0], exact, rtol=0, atol=1e-5)
+    h = np.diff(sol.x)
+    assert h[: 5].mean() < 0.2 * h[-5:].mean()  # refined where the layer is
