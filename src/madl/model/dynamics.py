@@ -52,7 +52,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from madl.config.schema import LinkModel
 from madl.model.kinematics import BaseKinematics, LinkKinematics, base_kinematics, link_kinematics
 from madl.model.layout import StateLayout
 from madl.model.parameters import SAMPLES_PER_LINK, ParameterLayout, link_blocks

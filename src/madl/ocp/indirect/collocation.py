@@ -256,7 +256,7 @@ def solve_collocation(
         y = CubicHermiteSpline(t, y, f, axis=1)(t_new)
         t = t_new
         stats["refinements"] += 1
-    c, f, ym, fm = parts[0], parts[1], parts[2], parts[3]
+    c, f = parts[0], parts[1]
     h = np.diff(t)
     if np.all(np.isfinite(y)) and np.all(np.isfinite(f)):
         spline = CubicHermiteSpline(t, y, f, axis=1)
