@@ -129,7 +129,8 @@ def test_trajectory_round_trips_through_its_folder(tmp_path):
 def test_a_warm_start_that_leaves_newtons_basin_fails_on_a_capped_mesh_and_says_so():
     """Three-link arm, rigid, equal effort weights: from the 1.5 kg optimum, 3.5 kg does not converge
     (measured). The failure must be reported (not_converged, with the engine's reason: here the damped
-    Newton step that no longer reduces the residual) within NODE_GROWTH x the starting mesh; the
+    Newton step that no longer reduces the residual, or damped steps that stall outside Newton's basin)
+    within NODE_GROWTH x the starting mesh; the
     payload searches then fall back on continuation, which reaches the same payload."""
     from madl.config.load import config_to_dict, load_config
     from madl.config.schema import LinkModel
@@ -144,7 +145,8 @@ def test_a_warm_start_that_leaves_newtons_basin_fails_on_a_capped_mesh_and_says_
     assert near.success
     far = solve_indirect(spec.with_payload(3.5), options, guess=near, raise_on_failure=False)
     assert far.status is SolveStatus.NOT_CONVERGED
-    assert "line search failed" in far.message or "maximum number of mesh nodes" in far.message
+    reasons = ("line search failed", "Newton stalls", "maximum number of mesh nodes")
+    assert any(reason in far.message for reason in reasons), far.message
     assert far.mesh_intervals + 1 <= NODE_GROWTH * (near.mesh_intervals + 1)
     # the same payload is reachable: the continuation the searches use converges
     steps = near

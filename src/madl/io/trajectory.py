@@ -97,7 +97,8 @@ def save_trajectory(traj: Trajectory, folder: str | Path, extra: dict | None = N
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     write_timeseries(folder / "trajectory.csv", _columns(traj))
-    fields = {f.name: getattr(traj, f.name) for f in dataclasses.fields(Trajectory) if "csv" not in f.metadata}
+    fields = {f.name: getattr(traj, f.name) for f in dataclasses.fields(Trajectory)
+              if "csv" not in f.metadata and "transient" not in f.metadata}
     rep = fields.pop("replay")
     record = {
         "summary": traj.summary(),
@@ -169,6 +170,8 @@ def load_trajectory(folder: str | Path) -> Trajectory:
     stored = record["trajectory"]
     kwargs = {}
     for f in dataclasses.fields(Trajectory):
+        if "transient" in f.metadata:
+            continue
         if "csv" in f.metadata:
             if f.name == "t":
                 kwargs["t"] = data["t"]

@@ -41,7 +41,7 @@ from scipy.interpolate import CubicHermiteSpline
 from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
-__all__ = ["BvpResult", "solve_collocation", "collocation_residuals"]
+__all__ = ["BvpResult", "solve_collocation", "collocation_residuals", "residual_vector"]
 
 
 @dataclass
@@ -58,6 +58,7 @@ class BvpResult:
     niter: int
     rms_residuals: np.ndarray
     stats: dict = field(default_factory=dict)
+    lu: object | None = field(default=None, repr=False)  # the last factorised Newton matrix (SuperLU)
 
 
 _TAU = (0.5 - np.sqrt(3.0 / 28.0), 0.5 + np.sqrt(3.0 / 28.0))
@@ -70,6 +71,12 @@ def _collocation(fun, t, y):
     fm = fun(ym)
     c = y[:, 1:] - y[:, :-1] - h / 6 * (f[:, :-1] + 4 * fm + f[:, 1:])
     return c, f, ym, fm
+
+
+def residual_vector(fun, bc_a, bc_b, t, y, p) -> np.ndarray:
+    """The Newton system's right-hand side [bc_a; c_0 … c_{m−2}; bc_b] at (y, p), ordered as the matrix's rows."""
+    c = _collocation(fun, t, y)[0]
+    return np.concatenate([bc_a(y[:, 0])[0], c.ravel(order="F"), bc_b(y[:, -1], p)[0]])
 
 
 def collocation_residuals(fun, t, y, f) -> np.ndarray:
@@ -193,6 +200,7 @@ def solve_collocation(
     max_iter: int = 30,
     refine: bool = True,
     max_nodes: int = 100_000,
+    refine_unconverged: bool = True,
 ) -> BvpResult:
     """Solve y' = fun(y) with separated boundary conditions by collocation on ``t`` (refined where needed).
 
@@ -220,6 +228,9 @@ def solve_collocation(
         Boundary conditions: max residual.
     refine, max_nodes
         Refine the mesh where the residual exceeds ``tol``, up to ``max_nodes`` nodes.
+    refine_unconverged
+        When Newton does not converge on a mesh, refine it where the residual is large and go on
+        (at most three times in a row), as solve_bvp does for an initial mesh too coarse for the solution.
 
     Returns
     -------
@@ -233,11 +244,12 @@ def solve_collocation(
     total_iter = 0
     unconverged_rounds = 0
     while True:
-        status, message, it, y, p, parts = _newton(fun, jac_t, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats)
+        status, message, it, y, p, parts, lu = _newton(fun, jac_t, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats,
+                                                       stall=None if refine_unconverged else 4)
         total_iter += it
         f = parts[1]
         finite = np.all(np.isfinite(y)) and np.all(np.isfinite(f))
-        if status != 0 and not (refine and finite and status in (1, 4) and unconverged_rounds < 3):
+        if status != 0 and not (refine and refine_unconverged and finite and status in (1, 4) and unconverged_rounds < 3):
             break
         # not converged on this mesh (too coarse for the solution, as solve_bvp also assumes): refine where
         # the residual is large and go on, at most three times in a row
@@ -267,11 +279,12 @@ def solve_collocation(
         rms = (collocation_residuals(fun, t, y, f) if status == 0
                else np.max(np.abs(c) / h / (1.0 + np.max(np.abs(f), axis=1, keepdims=True)), axis=0))
     return BvpResult(x=t, y=y, p=p if p.size else None, sol=spline, status=status, message=message,
-                     success=status == 0, niter=total_iter, rms_residuals=rms, stats=stats)
+                     success=status == 0, niter=total_iter, rms_residuals=rms, stats=stats,
+                     lu=lu if status == 0 else None)
 
 
-def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats):
-    """Damped Newton with chord steps on one mesh; (status, message, iterations, y, p, parts)."""
+def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=None):
+    """Damped Newton with chord steps on one mesh; (status, message, iterations, y, p, parts, last LU)."""
     n, m = y.shape
     h = np.diff(t)
 
@@ -296,6 +309,8 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats):
     lu = None
     recompute = True
     step_next = None  # the acceptance test's solve, reused as the next chord step
+    damped = 0  # consecutive damped steps
+    col_start = converged(parts)[0]
     for it in range(1, max_iter + 1):
         if not np.all(np.isfinite(r)):
             status, message = 2, "the residual became NaN or Inf"
@@ -319,13 +334,15 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats):
                 break
             stats["factorizations"] += 1
             stats["lu_s"] += time.perf_counter() - tl
+            t_jac = time.perf_counter() - tj
+            t_iter, it_jac = time.perf_counter(), it - 1
             fresh = True
             step_next = None
         step = lu.solve(r) if step_next is None else step_next
-        cost = float(step @ step)
+        cost = float(step @ step)  # natural monotonicity (Deuflhard): ‖J⁻¹r‖ must fall along the step
         alpha = 1.0
         accepted = False
-        for _ in range(8):
+        for _ in range(10):
             y_new, p_new = y - alpha * step[: n * m].reshape(n, m, order="F"), p - alpha * step[n * m :]
             r_new, parts_new = residual(y_new, p_new)
             if np.all(np.isfinite(r_new)):
@@ -342,8 +359,24 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats):
             status, message = 4, "no damped Newton step reduces the residual (the line search failed)"
             break
         y, p, r, parts = y_new, p_new, r_new, parts_new
-        # chord steps while full steps reduce the residual well; a fresh Jacobian otherwise
-        recompute = alpha < 1.0 or float(step_new @ step_new) > 0.25 * cost
+        damped = damped + 1 if alpha < 1.0 else 0
+        if stall is not None and damped >= stall and converged(parts)[0] > 0.1 * col_start:
+            # four damped steps in a row that have not cut the defect tenfold: outside Newton's basin. A warm
+            # start stops here (measured: such starts went on for 6+ iterations at 1 s each and failed anyway),
+            # and the caller's continuation takes a shorter step
+            status, message = 5, f"Newton stalls: {damped} damped steps in a row outside its basin"
+            break
+        # chord steps while they are cheaper than a fresh Jacobian: with the measured contraction ρ of the last
+        # step, the chord needs log(target/defect)/log ρ more steps; a Jacobian costs as much as
+        # t_jacobian/t_step of them (measured: 6 on one mode per link, 14 on two, where chords win)
+        t_step = (time.perf_counter() - t_iter) / max(1, it - it_jac)
+        rho = np.sqrt(float(step_new @ step_new) / cost) if cost > 0 else 0.0
+        col_now = converged(parts)[0]
+        if rho <= 0.0 or col_now <= 1e-3 * tol:
+            chords_needed = 0.0
+        else:
+            chords_needed = np.log(1e-3 * tol / col_now) / np.log(min(rho, 0.999))
+        recompute = alpha < 1.0 or rho > 0.9 or chords_needed * t_step > t_jac + 2 * t_step
         step_next = None if recompute else step_new
         fresh = False
     else:
@@ -352,4 +385,4 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats):
             status, message = 0, "the collocation and boundary residuals are within tolerance"
     col, bcr = converged(parts)
     message = f"{message} (max collocation residual {col:.2g}, max boundary residual {bcr:.2g})"
-    return status, message, it, y, p, parts
+    return status, message, it, y, p, parts, lu

@@ -38,6 +38,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 from scipy.integrate import solve_bvp
+from scipy.interpolate import CubicSpline
 
 from madl.errors import ConvergenceError, InputError
 from madl.ocp.direct import DirectOptions, Scheme, _check_options, initial_guess, solve_direct
@@ -49,7 +50,8 @@ from madl.ocp.problem import OcpSpec, torque_ratio
 from madl.ocp.result import RawSolution, SolveStatus, Trajectory
 from madl.ocp.verdict import finish
 
-__all__ = ["Engine", "Seed", "IndirectOptions", "solve_indirect", "boundary_functions", "nu_guess", "NODE_GROWTH"]
+__all__ = ["Engine", "Seed", "IndirectOptions", "solve_indirect", "boundary_functions", "nu_guess", "NODE_GROWTH",
+           "trajectory_from_bvp"]
 
 
 class Engine(enum.Enum):
@@ -212,10 +214,15 @@ def _seed(spec: OcpSpec, options: IndirectOptions, guess: Trajectory | None, t: 
     """States and costates at times ``t``; and a note of where they came from."""
     lay = spec.layout
     if guess is not None:
-        x, _ = initial_guess(spec, t, guess)
+        if guess.x.shape[0] != lay.nx:
+            raise InputError(f"guess has {guess.x.shape[0]} states, this model has {lay.nx}")
+        # cubic through every point: the stiff modes oscillate, and linear interpolation onto a mesh a few
+        # nodes off the guess's own left Newton a collocation defect of order 1 (measured, one mode per link)
         tg = guess.t * (spec.tf / guess.tf)
-        lam = np.zeros_like(x) if guess.lam is None else np.vstack([np.interp(t, tg, r) for r in guess.lam])
-        return x, lam, f"{guess.method.value} solution ({guess.link_model.value}, {guess.payload_kg:g} kg)"
+        note = f"{guess.method.value} solution ({guess.link_model.value}, {guess.payload_kg:g} kg)"
+        x = CubicSpline(tg, guess.x, axis=1)(t)
+        lam = np.zeros_like(x) if guess.lam is None else CubicSpline(tg, guess.lam, axis=1)(t)
+        return x, lam, note
     if options.seed is Seed.STRAIGHT_LINE:
         x, _ = initial_guess(spec, t)
         return x, np.zeros((lay.nx, t.size)), "straight line, zero costates"
@@ -265,9 +272,11 @@ def _run_bvp(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, t, y, nu, s, opt
     if warm and options.max_nodes is None:
         max_nodes = min(max_nodes, max(1000, NODE_GROWTH * t.size))
     if options.engine is Engine.COLLOCATION:
+        # a warm start is on the guess's mesh already: when Newton fails there, finer meshes do not rescue it
+        # (measured: payload steps that fail refined on to 17,000 nodes for 40 s), the caller's continuation does
         return solve_collocation(fun, jac_t, bc_a, bc_b, t, y, nu if k else None, tol=tol or options.tol,
-                                 refine=refine, max_nodes=max_nodes,
-                                 max_iter=options.max_iter)
+                                 refine=refine, max_nodes=max_nodes, max_iter=options.max_iter,
+                                 refine_unconverged=not warm)
 
     def bc(ya, yb, pp=None):
         return np.concatenate([bc_a(ya)[0], bc_b(yb, pp)[0]])
@@ -385,8 +394,9 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
         omega_max = max(omega_max, float(guess.omega_max_path))
     t_fine = _mesh(spec, options, omega_max, options.phase_per_interval)
     if (guess is not None and options.intervals is None and guess.method is Method.INDIRECT
-            and guess.x.shape[0] == lay.nx and guess.mesh_intervals + 1 > t_fine.size):
-        # a warm start continues on the guess's own (refined) mesh: it already resolves the solution's features
+            and guess.x.shape[0] == lay.nx and guess.mesh_intervals + 1 >= 0.8 * t_fine.size):
+        # a warm start continues on the guess's own (refined) mesh: it already resolves the solution's
+        # features, and the guess needs no interpolation there (the refinement still adds nodes if needed)
         t_fine = guess.t[0::2] * (spec.tf / guess.tf)
     coarse = (guess is None and options.intervals is None and options.coarse_phase_per_interval is not None
               and omega_max > 0 and options.engine is Engine.COLLOCATION)
@@ -498,3 +508,13 @@ def _raw_solution(spec, fns, sol: BvpResult, s_final, bounded_used, stages, seed
         },
         replay_torques=(td, ud),
     )
+
+
+def trajectory_from_bvp(spec, options: IndirectOptions, sol: BvpResult, note: str, wall: float) -> Trajectory:
+    """A judged, replayed Trajectory from a converged unbounded TPBVP solution of ``spec`` (e.g. a branch point)."""
+    fns = tpbvp_functions(spec, bounded=False, compile=options.compile)
+    bcs = boundary_functions(spec)
+    omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
+    stages = [("continuation", sol.status, sol.niter, sol.x.size, sol.stats)]
+    raw = _raw_solution(spec, fns, sol, 1.0, False, stages, note, wall, omega_max, sol.x.size - 1, options, bcs)
+    return finish(spec, raw, do_replay=options.replay, compile=options.compile)
