@@ -24,15 +24,19 @@ def _fmt(v, spec=".4g"):
 
 def compare_table(summary: dict, title: str) -> Table:
     table = Table("link model", "touch MADL [kg]", "binding", "cost at MADL", "peak ratio", "peak tip defl. [mm]",
-                  "feasible MADL [kg]", "solves", "time [s]", title=title)
+                  "feasible MADL [kg]", "extremal", "solves", "time [s]", title=title)
     for r in summary["rows"]:
         binding = "—" if r["touch_binding_actuator"] is None else f"{r['touch_binding_actuator']} @ {r['touch_binding_time_s']:.2f} s"
         if r.get("touch_status") == "failed_solve":
             binding = "failed solve above (not a bound)"
+        elif r.get("touch_status") == "branch_end":
+            fold = r["touch_branch_ends"][-1]["payload_kg"] if r.get("touch_branch_ends") else None
+            binding = f"extremal ends at a fold ({_fmt(fold)} kg; not a bound)"
         table.add_row(r["link_model"], _fmt(r["touch_kg"]), binding, _fmt(r["cost_at_touch"]),
                       _fmt(r["peak_torque_ratio"], ".3f"),
                       _fmt(None if r["peak_tip_deflection_m"] is None else 1e3 * r["peak_tip_deflection_m"], ".3g"),
-                      _fmt(r["feasible_kg"]), str(r["touch_solves"]), f"{r['touch_time_s']:.1f}")
+                      _fmt(r["feasible_kg"]), r.get("touch_extremal") or "—", str(r["touch_solves"]),
+                      f"{r['touch_time_s']:.1f}")
     return table
 
 

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from madl.io.jsonio import jsonable
+from madl.ocp.extremal import FlexuralEnergy, flexural_energy
 from madl.ocp.result import SolveStatus, Trajectory
 
 __all__ = ["Criterion", "SearchMethod", "PayloadStatus", "SeedRoute", "Attempt", "PayloadResult", "RATIO_TOLERANCE"]
@@ -37,6 +38,8 @@ class PayloadStatus(enum.Enum):
     BOUND = "bound"  # a motor bound sets the maximum: the MADL
     M_MAX = "m_max"  # still allowed at the largest payload considered: the MADL is at least m_max
     FAILED_SOLVE = "failed_solve"  # a trajectory solve failed just above: only a lower bound of the MADL
+    BRANCH_END = "branch_end"  # the extremal followed turns back at a located fold below any bound, and no other
+    # extremal was found beyond it: the MADL of that extremal, a lower bound of the problem's
     NONE_ALLOWED = "none_allowed"  # even the smallest payload is not allowed (or its solve failed)
     NLP_FAILED = "nlp_failed"  # feasible: the maximum-payload NLP or its polishing solve failed
 
@@ -52,6 +55,8 @@ class SeedRoute(enum.Enum):
     WARM = "warm_start"  # the nearest converged payload's trajectory
     CONTINUATION = "continuation"  # substeps in the payload from the nearest converged one
     DEFAULT_AFTER_FAILURES = "default_seed_after_failures"  # the default seed, after the warm start and continuation failed
+    ARCLENGTH = "arclength"  # pseudo-arclength continuation of the extremal, after natural continuation failed
+    OTHER_EXTREMAL = "other_extremal"  # the direct solver from the straight line, then the indirect one from it
     NLP = "nlp"  # the feasible NLP, m_p a variable
     POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload
 
@@ -70,6 +75,11 @@ class Attempt:
         Trajectory solves this attempt took (continuation substeps, retries) and their time.
     continued_from_kg
         The converged payload it was warm-started or continued from.
+    extremal
+        Which extremal the trajectory is (:mod:`madl.ocp.extremal`), or None when the solve failed.
+    branch_end
+        When the continuation from ``continued_from_kg`` found that extremal's branch ending before this
+        payload: where and why (:class:`madl.ocp.indirect.branch.BranchEnd`).
     """
 
     payload_kg: float
@@ -82,6 +92,8 @@ class Attempt:
     solve_time_s: float = 0.0
     n_solves: int = 1
     continued_from_kg: float | None = None
+    extremal: FlexuralEnergy | None = None
+    branch_end: object | None = None  # madl.ocp.indirect.branch.BranchEnd
     trajectory: Trajectory | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -95,20 +107,26 @@ class Attempt:
 
     @classmethod
     def of(cls, payload_kg: float, traj: Trajectory, route: SeedRoute, *, n_solves: int = 1,
-           solve_time_s: float | None = None, continued_from_kg: float | None = None) -> "Attempt":
-        """The attempt decided by ``traj``."""
+           solve_time_s: float | None = None, continued_from_kg: float | None = None,
+           branch_end=None, model=None) -> "Attempt":
+        """The attempt decided by ``traj`` (``model``: the robot model, to label the extremal)."""
         ratio = traj.max_torque_ratio if traj.success and traj.max_torque_ratio is not None else math.inf
+        extremal = None
+        if model is not None and traj.success:
+            extremal = flexural_energy(model, traj.t, traj.x, traj.payload)
         return cls(payload_kg=float(payload_kg), status=traj.status, route=route, max_torque_ratio=float(ratio),
                    binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s, cost=traj.cost,
                    solve_time_s=traj.solve_time_s if solve_time_s is None else solve_time_s, n_solves=n_solves,
-                   continued_from_kg=continued_from_kg, trajectory=traj)
+                   continued_from_kg=continued_from_kg, extremal=extremal, branch_end=branch_end, trajectory=traj)
 
     def summary(self) -> dict:
         return jsonable({"payload_kg": self.payload_kg, "status": self.status, "route": self.route,
                          "converged": self.converged, "allowed": self.allowed, "max_torque_ratio": self.max_torque_ratio,
                          "cost": self.cost, "binding_actuator": self.binding_actuator,
                          "binding_time_s": self.binding_time_s, "n_solves": self.n_solves,
-                         "solve_time_s": self.solve_time_s, "continued_from_kg": self.continued_from_kg})
+                         "solve_time_s": self.solve_time_s, "continued_from_kg": self.continued_from_kg,
+                         **(self.extremal.summary() if self.extremal is not None else {"extremal": None}),
+                         "branch_end": None if self.branch_end is None else self.branch_end.summary()})
 
 
 @dataclass(frozen=True)
@@ -170,6 +188,9 @@ class PayloadResult:
             "binding_actuator": None if best is None else best.binding_actuator,
             "binding_time_s": None if best is None else best.binding_time_s,
             "max_torque_ratio": None if best is None else best.max_torque_ratio,
+            "extremal": None if best is None or best.extremal is None else best.extremal.summary(),
+            "branch_ends": [a.branch_end.summary() for a in self.attempts if a.branch_end is not None],
+            "extremals_met": sorted({a.extremal.kind.value for a in self.attempts if a.extremal is not None}),
             "failed_at_kg": self.failed_at_kg,
             "max_jump_kg": self.max_jump_kg,
             "nlp_payload_kg": self.nlp_payload_kg,

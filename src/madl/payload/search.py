@@ -111,12 +111,23 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
     above = [a for a in attempts if a.payload_kg > best.payload_kg and not a.allowed]
     stop = min(above, key=lambda a: a.payload_kg) if above else None
     status, failed_at = (PayloadStatus.M_MAX if reached_max else PayloadStatus.BOUND), None
-    if stop is not None and not stop.converged:
+    fold = None if stop is None else stop.branch_end
+    if stop is not None and not stop.converged and fold is not None and fold.kind.value == "fold":
+        status, failed_at = PayloadStatus.BRANCH_END, stop.payload_kg
+        note = (f"the MADL of the extremal followed, a lower bound of the problem's: {fold.message}; no other "
+                f"extremal was found at {stop.payload_kg:.4g} kg, and the largest torque ratio at "
+                f"{best.payload_kg:.4g} kg is {best.max_torque_ratio:.3f}" + (f"; {note}" if note else ""))
+    elif stop is not None and not stop.converged:
         # the paper counts a lost accuracy as the limit too, but the user must see it was not a bound
         status, failed_at = PayloadStatus.FAILED_SOLVE, stop.payload_kg
-        note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}), "
+        why = f"; {stop.branch_end.message}" if stop.branch_end is not None else ""
+        note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}{why}), "
                 f"and the largest torque ratio at {best.payload_kg:.4g} kg is only {best.max_torque_ratio:.3f}"
                 + (f"; {note}" if note else ""))
+    ends = [a for a in attempts if a.branch_end is not None and a.converged]
+    if ends:
+        switched = ", ".join(f"at {a.payload_kg:.4g} kg ({a.branch_end.message})" for a in ends)
+        note = f"the extremal followed changed {switched}" + (f"; {note}" if note else "")
     msg = (f"{best.payload_kg:.4g} kg ({criterion.value}, {method.value}, accuracy {e:g} kg): "
            f"{best.binding_actuator} at {best.max_torque_ratio:.3f} of its envelope at t = {best.binding_time_s:.3f} s"
            + (f"; {note}" if note else ""))
@@ -214,49 +225,130 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
 
 
-def touch_evaluator(spec, options=None, continuation_steps: int = 4) -> Evaluator:
+def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int = 20,
+                    arclength: bool = True, other_extremal: bool = True) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
 
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
     solver. Each solve is warm-started from the nearest converged payload.
-    When that fails, the payload is continued from there in
-    ``continuation_steps`` substeps; when that fails too, the default seed is
-    tried. The attempt's ``route`` says which start decided it (one attempt
-    may cost several solves; ``solve_time_s`` counts them all).
+    When that fails, in this order:
+
+    1. natural continuation from there with an adaptive step: halved after a failed step (down to
+       ``min_step_kg``), doubled after two converged ones in a row, at most ``max_solves`` solves;
+    2. (indirect, ``arclength``) pseudo-arclength continuation of the same extremal
+       (:func:`madl.ocp.indirect.branch.probe`): it passes a spot where the branch is steep in m,
+       or locates the fold where the extremal turns back and ceases to exist at heavier payloads
+       (the attempt's ``branch_end``);
+    3. the default seed;
+    4. (``other_extremal``) another extremal: the direct solver from the straight line, and the
+       indirect solver from its answer (route OTHER_EXTREMAL).
+
+    The attempt's ``route`` says which start decided it (one attempt may cost several solves;
+    ``solve_time_s`` counts them all) and ``extremal`` which extremal it is.
+
+    Why adaptive: with flexible links the solution's vibration phase at tf moves with the payload
+    (the frequencies do), and the step a warm start survives varies along the branch; measured on
+    paper case 1 (one mode per link, the basis following the payload), 0.5 kg steps converge up to
+    1 kg and at 5.5 kg, while 6.0 kg needs 1/16 kg steps from 5.5 kg.
     """
-    from madl.ocp.solve import solve
+    from madl.ocp.method import Method
+    from madl.ocp.solve import method_of, solve
 
     if spec.bounds is None:
         raise InputError("actuators: the touch criterion needs motor envelopes ([actuators] stall_torque, slope)")
     base = spec.with_bounds(False)
+    model = spec.model
+    indirect = options is None or method_of(options) is Method.INDIRECT
 
-    def run(spec_m, guess=None):
-        return solve(spec_m, options, guess=guess, raise_on_failure=False)
+    def run(m, guess=None, opts=None):
+        return solve(base.with_payload(m), opts or options, guess=guess, raise_on_failure=False)
+
+    def follow(base_m, base_traj, m, step):
+        """Pseudo-arclength from the converged (base_m, base_traj) to m: (Trajectory or None, BranchEnd or None)."""
+        from madl.ocp.indirect import IndirectOptions
+        from madl.ocp.indirect.branch import probe
+        from madl.ocp.indirect.solver import trajectory_from_bvp
+
+        if not (arclength and indirect and base_traj.method is Method.INDIRECT and m > base_m):
+            return None, None
+        opts = options or IndirectOptions()
+        started = time.perf_counter()
+        point, end, branch = probe(base.with_payload(base_m), opts, base_traj, m, first_step_kg=max(step, min_step_kg))
+        if point is None:
+            return None, end
+        traj = trajectory_from_bvp(base.with_payload(m), opts, branch.result_of(point),
+                                   f"pseudo-arclength continuation from {base_m:g} kg", time.perf_counter() - started)
+        return traj, None
+
+    folds: list = []  # folds located so far (BranchEnd) on the extremal continued from the first payload
+
+    def beyond_a_fold(m: float, near: Attempt):
+        """A located fold between ``near`` and m on the extremal ``near`` lies on, or None.
+
+        Attempts reached by warm starts and continuation from the first payload are on one extremal;
+        one found by the other-extremal route (and those continued from it) may not be, so no fold applies.
+        """
+        if near.route in (SeedRoute.OTHER_EXTREMAL, SeedRoute.DEFAULT_AFTER_FAILURES):
+            return None
+        for fold in folds:
+            if near.payload_kg < fold.payload_kg < m:
+                return fold
+        return None
+
+    def elsewhere(m: float, near: Attempt, spent: float, n: int, end) -> Attempt:
+        """The default seed, then (``other_extremal``) the direct solver from the straight line."""
+        traj = run(m)
+        spent, n = spent + traj.solve_time_s, n + 1
+        if traj.success or not other_extremal:
+            return Attempt.of(m, traj, SeedRoute.DEFAULT_AFTER_FAILURES, n_solves=n, solve_time_s=spent,
+                              continued_from_kg=near.payload_kg, branch_end=end, model=model)
+        from madl.ocp.direct import DirectOptions
+
+        first = run(m, None, DirectOptions(compile=getattr(options, "compile", True))) if indirect else run(m)
+        spent, n = spent + first.solve_time_s, n + 1
+        traj = first
+        if indirect and first.success:
+            traj = run(m, first)
+            spent, n = spent + traj.solve_time_s, n + 1
+        return Attempt.of(m, traj, SeedRoute.OTHER_EXTREMAL, n_solves=n, solve_time_s=spent,
+                          continued_from_kg=near.payload_kg, branch_end=end, model=model)
 
     def evaluate(m: float, near: Attempt | None) -> Attempt:
-        spec_m = base.with_payload(m)
         if near is None:
-            return Attempt.of(m, run(spec_m), SeedRoute.DEFAULT)
-        traj = run(spec_m, near.trajectory)
+            return Attempt.of(m, run(m), SeedRoute.DEFAULT, model=model)
+        fold = beyond_a_fold(m, near)
+        if fold is not None:  # this extremal does not exist at m: look for another one only
+            return elsewhere(m, near, 0.0, 0, fold)
+        traj = run(m, near.trajectory)
         spent, n = traj.solve_time_s, 1
         if traj.success:
-            return Attempt.of(m, traj, SeedRoute.WARM, continued_from_kg=near.payload_kg)
-        # A warm start from a distant payload can leave Newton's basin (measured: linear links,
-        # 0.5 -> 1.5 kg). Continue in the payload instead: substeps from the converged neighbour,
-        # each warm-started from the last; then, failing that, the default seed.
-        guess = near.trajectory
-        for frac in np.linspace(0.0, 1.0, continuation_steps + 1)[1:]:
-            m_k = near.payload_kg + frac * (m - near.payload_kg)
-            traj = run(base.with_payload(m_k), guess)
+            return Attempt.of(m, traj, SeedRoute.WARM, continued_from_kg=near.payload_kg, model=model)
+        # continue in the payload from the converged neighbour, halving the step after each failure
+        base_m, base_traj = near.payload_kg, near.trajectory
+        step, streak = 0.5 * (m - base_m), 0
+        while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:
+            m_k = base_m + step
+            traj = run(m_k, base_traj)
             spent, n = spent + traj.solve_time_s, n + 1
-            if not traj.success:
-                break
-            guess = traj
-        if traj.success:
+            if traj.success:
+                base_m, base_traj, streak = m_k, traj, streak + 1
+                if abs(m - base_m) <= 1e-12:
+                    break
+                grow = 2.0 if streak >= 2 else 1.0
+                step = float(np.sign(m - base_m)) * min(grow * abs(step), abs(m - base_m))
+            else:
+                step, streak = 0.5 * step, 0
+        if traj.success and abs(base_m - m) <= 1e-12:
             return Attempt.of(m, traj, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=spent,
-                              continued_from_kg=near.payload_kg)
-        traj = run(spec_m)
-        return Attempt.of(m, traj, SeedRoute.DEFAULT_AFTER_FAILURES, n_solves=n + 1,
-                          solve_time_s=spent + traj.solve_time_s, continued_from_kg=near.payload_kg)
+                              continued_from_kg=near.payload_kg, model=model)
+        started = time.perf_counter()
+        traj, end = follow(base_m, base_traj, m, abs(step))
+        spent, n = spent + (time.perf_counter() - started), n + 1
+        if traj is not None and traj.success:
+            return Attempt.of(m, traj, SeedRoute.ARCLENGTH, n_solves=n, solve_time_s=spent,
+                              continued_from_kg=near.payload_kg, model=model)
+        if end is not None and end.kind.value == "fold":
+            folds.append(end)
+        return elsewhere(m, near, spent, n, end)
 
     return evaluate

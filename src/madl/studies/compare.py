@@ -37,6 +37,8 @@ class ModelRow:
             "touch_binding_actuator": self.touch.summary()["binding_actuator"],
             "touch_binding_time_s": self.touch.summary()["binding_time_s"],
             "touch_status": self.touch.status.value,
+            "touch_extremal": (self.touch.summary()["extremal"] or {}).get("extremal"),
+            "touch_branch_ends": self.touch.summary()["branch_ends"],
             "touch_message": self.touch.message,
             "touch_solves": self.touch.solves,
             "touch_time_s": self.touch.time_s,

@@ -1,0 +1,463 @@
+"""Following one extremal along the payload: pseudo-arclength continuation of the collocated TPBVP.
+
+Symbols
+-------
+z = [vec Y; ν]       the collocation unknowns (Y: (n, M) states and costates at the mesh nodes, ν the tip
+                     multipliers), N of them; the mesh is the start's and stays fixed along the branch
+m                    the payload mass [kg]; it enters the residual through the model's parameters p(m)
+R(z, m) = 0          the collocation and boundary equations (:mod:`madl.ocp.indirect.collocation`)
+J = ∂R/∂z, R_m       the Newton matrix and the payload derivative (a forward difference in m)
+‖(ζ, μ)‖²_W          = θ·(1/N) Σ_j (ζ_j / s_j)² + μ²: each unknown relative to its own size s_j (its largest
+                     magnitude along the start), weighted by θ = 0.01 against the payload. Unweighted, a unit
+                     of arclength was 0.3 kg: the fast modes' costates move by 3 times their size per kg
+                     (their vibration's phase at tf shifts with the frequencies), in directions in which the
+                     equations are nearly linear, so Newton's corrector does not need them predicted; θ
+                     keeps the step a step in m except near a fold, where τ_m → 0 and z takes over
+
+Keller's pseudo-arclength method (Keller, *Numerical solution of bifurcation and nonlinear eigenvalue
+problems*, 1977; Allgower & Georg, *Introduction to Numerical Continuation Methods*, SIAM 2003, ch. 2).
+The branch {(z, m): R(z, m) = 0} is parameterised by its arclength s. From a point (z₀, m₀) with unit
+tangent τ = (τ_z, τ_m), J τ_z + R_m τ_m = 0, the predictor steps to (z₀, m₀) + Δs·τ and the corrector
+solves, by Newton's method on the bordered matrix,
+
+    R(z, m) = 0,    ⟨τ, (z − z₀, m − m₀)⟩_W = Δs.
+
+The bordered matrix [[J, R_m], [τ_zᵀW, τ_m]] stays regular where J itself turns singular: at a turning
+point (fold) of the branch in m, where τ_m changes sign. So the continuation passes a fold, and the
+fold is located where τ_m = 0 (linear interpolation between the two points around it). The bordered
+systems are solved by block elimination with J's banded LU (Keller's bordering algorithm): a sparse LU
+of the bordered matrix itself pivots the dense border row upwards and fills the whole factor (measured:
+one mode per link, 79,000 unknowns, out of memory). The smallest singular value of J (inverse
+iteration with the factorisation) says how close a point is to a singular Newton matrix.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import csc_matrix
+from scipy.sparse.linalg import splu
+
+from madl.ocp.indirect.collocation import (BvpResult, _collocation, _newton_matrix, collocation_residuals,
+                                           residual_vector)
+from scipy.interpolate import CubicHermiteSpline
+
+__all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA"]
+
+THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
+
+
+class _Bordered:
+    """Keller's bordering: x₂ = J⁻¹ r_m once, then per right-hand side x₁ = J⁻¹ r, ξ = (g − cᵀx₁)/(d − cᵀx₂)."""
+
+    def __init__(self, lu, b, c, d, x2=None):
+        self.lu, self.c, self.d = lu, c, d
+        self.x2 = lu.solve(b) if x2 is None else x2
+        self.den = d - float(c @ self.x2)
+
+    def solve(self, rhs):
+        r, g = rhs[:-1], rhs[-1]
+        x1 = self.lu.solve(r)
+        xi = (g - float(self.c @ x1)) / self.den
+        return np.concatenate([x1 - xi * self.x2, [xi]])
+
+
+@dataclass
+class BranchPoint:
+    """A converged point of the branch: the solution at payload ``m`` and the branch's unit tangent there."""
+
+    m: float
+    y: np.ndarray  # (n, M)
+    nu: np.ndarray  # (k,)
+    tau_z: np.ndarray  # (N,)
+    tau_m: float
+    t: np.ndarray  # (M,) mesh
+    corrector_iterations: int = 0
+    arclength: float = 0.0
+    sol: BvpResult | None = field(default=None, repr=False)
+
+
+def smallest_singular_value(lu, size: int, iterations: int = 6, seed: int = 0) -> float:
+    """Estimate σ_min of the factorised matrix: 1/‖A⁻¹‖₂ by power iteration on A⁻ᵀA⁻¹ (two solves per step)."""
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal(size)
+    v /= np.linalg.norm(v)
+    growth = 0.0
+    for _ in range(iterations):
+        w = lu.solve(lu.solve(v), trans="T")
+        growth = np.linalg.norm(w)
+        if not np.isfinite(growth) or growth == 0.0:
+            return 0.0
+        v = w / growth
+    return float(1.0 / np.sqrt(growth))
+
+
+class PayloadBranch:
+    """The branch of one extremal of ``spec``'s unbounded TPBVP as the payload changes.
+
+    Parameters
+    ----------
+    spec
+        The problem (bounds not imposed); its payload is the start's.
+    options
+        IndirectOptions (tolerance, compile).
+    start
+        A converged indirect solution of ``spec`` (its mesh nodes become the branch's mesh).
+    """
+
+    def __init__(self, spec, options, start):
+        from madl.ocp.indirect.solver import boundary_functions, nu_guess
+        from madl.ocp.indirect.tpbvp import tpbvp_functions
+
+        self.spec = spec.with_bounds(False)
+        self.options = options
+        self.fns = tpbvp_functions(self.spec, bounded=False, compile=options.compile)
+        self.bcs = boundary_functions(self.spec)
+        lay = self.spec.layout
+        self.nx = lay.nx
+        self.n = 2 * lay.nx
+        self.k = self.bcs.n_params
+        t = start.t[0::2]
+        y = np.vstack([start.x, start.lam])[:, 0::2]
+        if start.solver_stats.get("tip_multipliers") is not None:
+            nu = np.asarray(start.solver_stats["tip_multipliers"], dtype=float)
+        else:
+            nu = nu_guess(self.spec, self.bcs, y[:, -1]) if self.k else np.zeros(0)
+        self.t = t
+        self.M = t.size
+        self.N = self.n * self.M + self.k
+        self.scale_y = np.maximum(1.0, np.max(np.abs(y), axis=1))
+        self.weights = THETA * np.concatenate([np.tile(1.0 / self.scale_y**2, self.M), np.ones(self.k)]) / self.N
+        self.stats = {"residuals": 0, "jacobians": 0, "factorizations": 0, "time_s": 0.0}
+        self._p_cache: dict = {}
+        m0 = float(self.spec.payload[0])
+        z = self._pack(y, nu)
+        # the start, converged on this mesh (it is already, to its solver's tolerance), and its tangent
+        self.points: list[BranchPoint] = []
+        z, ok, its = self._natural_newton(z, m0)
+        if not ok:
+            raise RuntimeError("the start does not converge on its own mesh")
+        tau_z, tau_m = self._tangent(z, m0, None)
+        self.points.append(self._point(z, m0, tau_z, tau_m, its, 0.0))
+
+    # ------------------------------------------------------------------ pieces
+    def _pack(self, y, nu):
+        return np.concatenate([y.ravel(order="F"), nu])
+
+    def _unpack(self, z):
+        return z[: self.n * self.M].reshape(self.n, self.M, order="F"), z[self.n * self.M :]
+
+    def _p(self, m: float) -> np.ndarray:
+        key = round(m, 12)
+        if key not in self._p_cache:
+            if len(self._p_cache) > 64:
+                self._p_cache.clear()
+            self._p_cache[key] = self.spec.model.parameters([m, float(self.spec.payload[1])])
+        return self._p_cache[key]
+
+    def _funs(self, m: float):
+        p = self._p(m)
+        n, nx, k, fns, bcs, x0 = self.n, self.nx, self.k, self.fns, self.bcs, self.spec.x0
+
+        def fun(yy):
+            return fns.columns("ode", yy, p, 1.0)
+
+        def jac_t(yy):
+            return fns.columns("ode_jac", yy, p, 1.0).T.reshape(yy.shape[1], n, n)
+
+        da = np.zeros((nx, n))
+        da[:, :nx] = np.eye(nx)
+
+        def bc_a(ya):
+            return ya[:nx] - x0, da
+
+        def bc_b(yb, pp):
+            nu_ = pp if k else np.zeros(0)
+            res = np.array(bcs.bc_b(yb, nu_, p)).ravel()
+            db, dp = bcs.bc_b_jac(yb, nu_, p)
+            return res, np.array(db), np.array(dp).reshape(res.size, k)
+
+        return fun, jac_t, bc_a, bc_b
+
+    def _residual(self, z, m):
+        fun, _, bc_a, bc_b = self._funs(m)
+        y, nu = self._unpack(z)
+        self.stats["residuals"] += 1
+        return residual_vector(fun, bc_a, bc_b, self.t, y, nu)
+
+    def _defects(self, z, m):
+        """(max scaled collocation defect, max boundary residual) — the Newton engine's own test."""
+        fun, _, bc_a, bc_b = self._funs(m)
+        y, nu = self._unpack(z)
+        c, f, _, _ = _collocation(fun, self.t, y)
+        scale = 1.0 + np.max(np.abs(f), axis=1, keepdims=True)
+        col = float(np.max(np.abs(c) / np.diff(self.t) / scale))
+        ra = bc_a(y[:, 0])[0]
+        rb = bc_b(y[:, -1], nu)[0]
+        return col, max(np.max(np.abs(ra), initial=0.0), np.max(np.abs(rb), initial=0.0))
+
+    def _jacobian(self, z, m) -> csc_matrix:
+        fun, jac_t, bc_a, bc_b = self._funs(m)
+        y, nu = self._unpack(z)
+        _, _, ym, _ = _collocation(fun, self.t, y)
+        Ja = bc_a(y[:, 0])[1]
+        _, Jb, Jp = bc_b(y[:, -1], nu)
+        self.stats["jacobians"] += 1
+        return _newton_matrix(jac_t, self.t, y, ym, Ja, Jb, Jp)
+
+    def _r_m(self, z, m, r0=None):
+        dm = 1e-5 * max(1.0, abs(m))
+        r0 = self._residual(z, m) if r0 is None else r0
+        return (self._residual(z, m + dm) - r0) / dm
+
+    def _bordered_lu(self, J, r_m, row_z, row_m):
+        """A solver of [[J, r_m], [row_zᵀ, row_m]]·[x; ξ] = [r; g] by block elimination with J's LU."""
+        lu = splu(J, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        self.stats["factorizations"] += 1
+        return _Bordered(lu, r_m, row_z, row_m)
+
+    def _tangent(self, z, m, previous):
+        """The unit tangent at (z, m), oriented like ``previous`` (or towards heavier payloads at the start).
+
+        Where J is regular the tangent is along (−J⁻¹R_m, 1); the factorisation and J⁻¹R_m are kept for the
+        next corrector, bordered with the new tangent.
+        """
+        J = self._jacobian(z, m)
+        r_m = self._r_m(z, m)
+        lu = splu(J, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        self.stats["factorizations"] += 1
+        x2 = lu.solve(r_m)
+        tau_z, tau_m = -x2, 1.0
+        norm = np.sqrt(float(np.sum(self.weights * tau_z**2)) + tau_m**2)
+        tau_z, tau_m = tau_z / norm, tau_m / norm
+        if previous is not None and float(np.sum(self.weights * tau_z * previous[0])) + tau_m * previous[1] < 0:
+            tau_z, tau_m = -tau_z, -tau_m  # keep the direction of travel: past a fold, m decreases
+        self._lu = _Bordered(lu, r_m, self.weights * tau_z, tau_m, x2=x2)
+        return tau_z, tau_m
+
+    def _natural_newton(self, z, m, max_iter: int = 20):
+        """Newton at fixed m (for the start, and to land exactly on a payload)."""
+        tol = 1e-3 * self.options.tol
+        its = 0
+        lu = None
+        for its in range(max_iter + 1):
+            col, bcr = self._defects(z, m)
+            if col <= tol and bcr <= 1e-8:
+                return z, True, its
+            if lu is None or its % 3 == 0:
+                lu = splu(self._jacobian(z, m), permc_spec="NATURAL", diag_pivot_thresh=1.0)
+                self.stats["factorizations"] += 1
+            step = lu.solve(self._residual(z, m))
+            if not np.all(np.isfinite(step)):
+                return z, False, its
+            alpha, cost = 1.0, float(step @ step)
+            for _ in range(8):
+                trial = z - alpha * step
+                r_new = self._residual(trial, m)
+                if np.all(np.isfinite(r_new)):
+                    s_new = lu.solve(r_new)
+                    if float(s_new @ s_new) < (1 - 0.4 * alpha) * cost:
+                        break
+                alpha *= 0.5
+            else:
+                return z, False, its
+            z = trial
+        return z, False, its
+
+    def _point(self, z, m, tau_z, tau_m, its, s) -> BranchPoint:
+        y, nu = self._unpack(z)
+        return BranchPoint(m=m, y=y.copy(), nu=nu.copy(), tau_z=tau_z, tau_m=tau_m, t=self.t, corrector_iterations=its,
+                           arclength=s)
+
+    # ------------------------------------------------------------------ the continuation
+    def step(self, ds: float, max_iter: int = 8) -> tuple[BranchPoint | None, str]:
+        """One predictor–corrector step of arclength ``ds`` from the last point; (the new point, or None; why)."""
+        start = time.perf_counter()
+        last = self.points[-1]
+        z0 = self._pack(last.y, last.nu)
+        z, m = z0 + ds * last.tau_z, last.m + ds * last.tau_m
+        if m < 0.0:
+            return None, f"the branch reaches m_p = 0 (at {last.m:.4g} kg it heads to lighter payloads)"
+        # the bordered matrix of the last point's tangent, refreshed when the corrector struggles
+        lu = self._lu
+        tol = 1e-3 * self.options.tol
+        row = self.weights * last.tau_z
+        prev_cost = None
+        for its in range(1, max_iter + 1):
+            r = self._residual(z, m)
+            g = float(row @ (z - z0)) + last.tau_m * (m - last.m) - ds
+            if not np.all(np.isfinite(r)):
+                self.stats["time_s"] += time.perf_counter() - start
+                return None, "the residual became NaN or Inf"
+            delta = lu.solve(np.concatenate([r, [g]]))
+            cost = float(delta @ delta)
+            if prev_cost is not None and cost > 0.5 * prev_cost and its > 2:
+                # slow: a fresh bordered matrix at the current iterate
+                lu = self._bordered_lu(self._jacobian(z, m), self._r_m(z, m, r), row, last.tau_m)
+                delta = lu.solve(np.concatenate([r, [g]]))
+                cost = float(delta @ delta)
+            prev_cost = cost
+            z, m = z - delta[:-1], m - float(delta[-1])
+            col, bcr = self._defects(z, m)
+            if col <= tol and bcr <= 1e-8:
+                tau_z, tau_m = self._tangent(z, m, (last.tau_z, last.tau_m))
+                point = self._point(z, m, tau_z, tau_m, its, last.arclength + ds)
+                self.points.append(point)
+                self.stats["time_s"] += time.perf_counter() - start
+                return point, ""
+        self.stats["time_s"] += time.perf_counter() - start
+        return None, f"the corrector did not converge in {max_iter} iterations (arclength step {ds:.3g})"
+
+    def land(self, m_target: float, max_iter: int = 20) -> BranchPoint | None:
+        """The branch's solution at exactly ``m_target``, from the nearest point's tangent prediction.
+
+        The point is not added to the branch (it may lie between two of its points).
+        """
+        near = min(self.points, key=lambda pt: abs(pt.m - m_target))
+        if abs(near.tau_m) < 1e-12:
+            return None
+        ds = (m_target - near.m) / near.tau_m
+        z = self._pack(near.y, near.nu) + ds * near.tau_z
+        z, ok, its = self._natural_newton(z, m_target, max_iter)
+        if not ok:
+            return None
+        y, nu = self._unpack(z)
+        return BranchPoint(m=m_target, y=y, nu=nu, tau_z=near.tau_z, tau_m=near.tau_m, t=self.t,
+                           corrector_iterations=its, arclength=near.arclength + ds)
+
+    def sigma_min(self, point: BranchPoint) -> float:
+        """Smallest singular value of the Newton matrix ∂R/∂z at ``point`` (scaled unknowns)."""
+        z = self._pack(point.y, point.nu)
+        J = self._jacobian(z, point.m)
+        # in the scaled unknowns z/s, so that the value compares across the branch and does not mix units
+        s = np.concatenate([np.tile(self.scale_y, self.M), np.ones(self.k)])
+        lu = splu(csc_matrix(J @ csc_matrix((s, (np.arange(self.N), np.arange(self.N))), shape=(self.N, self.N))),
+                  permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        return smallest_singular_value(lu, self.N)
+
+    def result_of(self, point: BranchPoint) -> BvpResult:
+        """The point as a BvpResult (for madl.ocp.indirect.solver's trajectory assembly)."""
+        fun = self._funs(point.m)[0]
+        f = fun(point.y)
+        res = collocation_residuals(fun, point.t, point.y, f)
+        return BvpResult(x=point.t, y=point.y, p=point.nu if self.k else None,
+                         sol=CubicHermiteSpline(point.t, point.y, f, axis=1), status=0,
+                         message="converged by pseudo-arclength continuation", success=True,
+                         niter=point.corrector_iterations, rms_residuals=res,
+                         stats={"residual_max": float(np.max(res))})
+
+
+class BranchEndKind(enum.Enum):
+    FOLD = "fold"  # the payload turns back: τ_m changed sign; this extremal does not exist beyond
+    STALLED = "stalled"  # the corrector failed even at the smallest arclength step, before any fold
+
+
+@dataclass(frozen=True)
+class BranchEnd:
+    """Where the continuation of one extremal in the payload ends, and why.
+
+    Attributes
+    ----------
+    kind
+        FOLD or STALLED.
+    payload_kg
+        FOLD: the fold's payload (the largest m of the branch, from a parabola through the three points
+        around the turn); STALLED: the last converged payload.
+    sigma_min
+        Smallest singular value of the scaled Newton matrix at the branch point nearest ``payload_kg``, and
+        ``sigma_min_start`` the same at the probe's start (a fold drives the ratio towards 0).
+    tau_m
+        The payload component of the unit tangent there (0 at a fold).
+    steps, time_s
+        Pseudo-arclength steps tried and their wall time.
+    """
+
+    kind: BranchEndKind
+    payload_kg: float
+    sigma_min: float
+    sigma_min_start: float
+    tau_m: float
+    steps: int
+    time_s: float
+    message: str
+
+    def summary(self) -> dict:
+        return {"kind": self.kind.value, "payload_kg": self.payload_kg, "sigma_min": self.sigma_min,
+                "sigma_min_start": self.sigma_min_start, "tau_m": self.tau_m, "steps": self.steps,
+                "time_s": self.time_s, "message": self.message}
+
+
+def _fold_payload(points: list[BranchPoint]) -> float:
+    """The largest payload of the branch near its turn: the vertex of the parabola m(s) through 3 points."""
+    i = max(range(len(points)), key=lambda k: points[k].m)
+    lo, hi = max(0, i - 1), min(len(points), i + 2)
+    pts = points[lo:hi]
+    if len(pts) < 3:
+        return points[i].m
+    s = np.array([p.arclength for p in pts])
+    m = np.array([p.m for p in pts])
+    a, b, _ = np.polyfit(s - s[1], m, 2)
+    if a >= 0:
+        return float(m.max())
+    s_star = -b / (2 * a)
+    return float(max(m.max(), np.polyval([a, b, _], s_star)))
+
+
+def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_steps: int = 60,
+          min_step: float = 1e-6, time_budget_s: float = 180.0) -> tuple[BranchPoint | None, BranchEnd | None, "PayloadBranch | None"]:
+    """Follow the extremal of the converged indirect solution ``start`` (at ``spec``'s payload) towards ``target_kg``.
+
+    Pseudo-arclength steps, halved when the corrector fails and grown by 1.3 after a success, until
+    the branch passes ``target_kg`` (then (the point at target_kg, None, branch)), turns back at a fold,
+    or stalls ((None, BranchEnd, branch)). Measured on a one-link linear arm (EI = 60 N·m², one mode;
+    tests/payload/test_branches.py): natural continuation stalls at 1.367 kg with 1/128 kg steps; the
+    arclength steps shrink to 1e-4 around the turn at 1.3722 kg, where τ_m changes sign and the scaled
+    σ_min falls from 2.5e-4 to 4e-6, and then follow the other side of the fold back to lighter payloads.
+    """
+    started = time.perf_counter()
+    try:
+        branch = PayloadBranch(spec, options, start)
+    except RuntimeError as exc:
+        return None, BranchEnd(BranchEndKind.STALLED, float(spec.payload[0]), float("nan"), float("nan"),
+                               float("nan"), 0, time.perf_counter() - started, str(exc)), None
+    direction = 1.0  # the start's tangent points to heavier payloads (PayloadBranch orients it so)
+    first = branch.points[0]
+    if target_kg <= first.m:
+        raise ValueError(f"probe: target {target_kg} kg must be heavier than the start's {first.m} kg")
+    sigma0 = branch.sigma_min(first)
+    ds = abs(first_step_kg)
+    steps = 0
+    why = ""
+    while steps < max_steps and time.perf_counter() - started < time_budget_s:
+        steps += 1
+        point, why = branch.step(ds)
+        if point is None:
+            ds *= 0.5
+            if ds < min_step:
+                break
+            continue
+        if direction * (point.m - target_kg) >= 0 and direction * point.tau_m > 0:
+            landed = branch.land(target_kg)
+            if landed is not None:
+                return landed, None, branch
+            why = f"the branch passes {target_kg:.4g} kg but Newton does not land on it"
+            break
+        if direction * point.tau_m < 0:  # the payload turned back: a fold
+            m_fold = _fold_payload(branch.points)
+            near = min(branch.points, key=lambda p: abs(p.m - m_fold))
+            sig = branch.sigma_min(near)
+            return None, BranchEnd(
+                BranchEndKind.FOLD, float(m_fold), sig, sigma0, float(near.tau_m), steps, time.perf_counter() - started,
+                f"the extremal's branch turns back at {m_fold:.5g} kg (tangent's payload component changed sign; "
+                f"smallest singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of its value at "
+                f"{first.m:.4g} kg): it does not exist at heavier payloads"), branch
+        ds *= 1.3
+    last = branch.points[-1]
+    sig = branch.sigma_min(last)
+    return None, BranchEnd(
+        BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
+        f"the arclength continuation stalls at {last.m:.5g} kg ({why or 'step or time budget spent'}; smallest "
+        f"singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of its value at {first.m:.4g} kg)"), branch

@@ -1,0 +1,106 @@
+"""Following one extremal in the payload: a fold located and passed, and the touch search continued on
+another extremal to a bound (issue 16).
+
+The problem: one linear flexible link (EI = 60 N·m², one mode, 1 m, 3 kg) on a fixed pedestal, rest to
+rest through 1 rad in 1 s, stall torque 20 N·m, slope 1 N·m·s. Measured with natural continuation (the
+ordinary solver, each payload warm-started from the last): the smooth branch converges up to 1.367 kg
+with steps down to 1/128 kg and fails beyond, while the direct solver from the straight line finds another
+extremal at 1.4, 1.5 and 2.0 kg.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from madl.ocp.indirect import IndirectOptions
+from madl.ocp.indirect.branch import BranchEndKind, probe
+from madl.ocp.result import SolveStatus
+from madl.ocp.solve import solve
+from madl.payload.result import PayloadStatus, SeedRoute
+from madl.payload.search import search_bisection, touch_evaluator
+from tests.ocp.problems import link_spec
+
+OPTIONS = IndirectOptions(compile=False)
+
+
+def _spec(bounds=False):
+    return link_spec(link_model="linear", modes=1, EI=60.0, theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=bounds)
+
+
+@pytest.fixture(scope="module")
+def near_the_fold():
+    spec = _spec()
+    traj = solve(spec.with_payload(0.5), OPTIONS)
+    for m in (1.0, 1.25):
+        traj = solve(spec.with_payload(m), OPTIONS, guess=traj)
+    return spec, traj
+
+
+def test_the_fold_is_located_and_the_branch_turns_back(near_the_fold):
+    spec, traj = near_the_fold
+    point, end, branch = probe(spec.with_payload(1.25), OPTIONS, traj, 1.5, first_step_kg=0.05)
+    assert point is None and end.kind is BranchEndKind.FOLD
+    # natural continuation stalls at 1.367 kg (measured, module docstring): the fold lies just above
+    assert 1.367 < end.payload_kg < 1.38
+    assert end.sigma_min < 0.1 * end.sigma_min_start  # the Newton matrix turns singular there
+    # past the turn, the branch's other side: a second solution at a payload the first side also has.
+    # The ordinary solver, warm-started from each, keeps both (two distinct extremals at one payload)
+    assert branch.points[-1].tau_m < 0  # the probe stopped at the first point past the turn
+    for _ in range(30):  # follow the other side down to 1.36 kg
+        point, _why = branch.step(0.002)
+        if point is not None and point.m < 1.36:
+            break
+    assert branch.points[-1].m < 1.362 and branch.points[-1].tau_m < 0
+    m = 1.362
+    other = branch.land(m)
+    assert other is not None
+    from madl.ocp.indirect.solver import trajectory_from_bvp
+
+    s = spec.with_payload(m)
+    far_traj = trajectory_from_bvp(s, OPTIONS, branch.result_of(other), "far side", 0.0)
+    near_traj = solve(s, OPTIONS, guess=traj)
+    again = solve(s, OPTIONS, guess=far_traj)
+    assert near_traj.success and again.success
+    assert abs(again.cost - far_traj.cost) < 1e-6 * far_traj.cost  # the far side is a solution of its own
+    # and not the near side's: dearer (costs of the two sides differ as (m* - m)^(3/2) near a fold; here by
+    # 6.6e-5 of the cost, 60 times the agreement of the far side with itself), with other costates
+    assert again.cost - near_traj.cost > 1e-5 * near_traj.cost
+    lam_scale = np.max(np.abs(near_traj.lam[:, 0]))
+    assert np.max(np.abs(again.lam[:, 0] - near_traj.lam[:, 0])) > 1e-3 * lam_scale
+
+
+def test_a_probe_that_does_not_meet_a_fold_lands_on_the_payload(near_the_fold):
+    spec, traj = near_the_fold
+    point, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=0.05)
+    assert end is None and point is not None and point.m == 1.3
+    direct = solve(spec.with_payload(1.3), OPTIONS, guess=traj)  # the ordinary solver agrees
+    assert direct.success
+    np.testing.assert_allclose(point.y[:, 0], np.concatenate([direct.x[:, 0], direct.lam[:, 0]]), rtol=1e-3,
+                               atol=1e-3)
+
+
+@pytest.mark.slow
+def test_the_touch_search_passes_the_fold_and_ends_on_a_bound():
+    spec = _spec(bounds=True)
+    res = search_bisection(touch_evaluator(spec, OPTIONS), m_min=0.5, step=0.5, e=0.02, max_jump=0.5)
+    assert res.status is PayloadStatus.BOUND, res.message
+    assert res.payload_max_kg > 1.4  # beyond the fold at 1.372 kg
+    assert res.best.max_torque_ratio <= 1.0 + 1e-6 and res.best.max_torque_ratio > 0.98
+    ends = [a.branch_end for a in res.attempts if a.branch_end is not None]
+    assert ends and ends[0].kind is BranchEndKind.FOLD and 1.367 < ends[0].payload_kg < 1.38
+    assert any(a.route is SeedRoute.OTHER_EXTREMAL and a.converged for a in res.attempts)
+    # the MADL trajectory replays to the goal (every reported solution is replayed)
+    assert res.trajectory.status is SolveStatus.SUCCESS and res.trajectory.replay.h <= spec.epsilon
+
+
+def test_without_other_extremals_the_search_reports_the_branch_end():
+    spec = _spec(bounds=True)
+    evaluate = touch_evaluator(spec, OPTIONS, other_extremal=False)
+    res = search_bisection(evaluate, m_min=1.25, step=0.25, e=0.02, max_jump=0.25)
+    assert res.status is PayloadStatus.BRANCH_END, res.message
+    assert not res.success
+    assert res.payload_max_kg < 1.3723
+    assert "turns back at 1.37" in res.message
+    summary = res.summary()
+    assert summary["branch_ends"][0]["kind"] == "fold"
