@@ -1,22 +1,28 @@
 """Which extremal a flexible-link trajectory is: smooth (quasi-static bending) or vibrating.
 
 Minimum effort with flexible links has more than one extremal (docs/optimal-control.md): a smooth one,
-whose links bend quasi-statically under the motion's inertia loads, and a vibrating one, whose links
-oscillate at a natural frequency and let that vibration do part of the torques' work.
+whose links bend quasi-statically under the motion's loads, and a vibrating one, whose links oscillate at
+a natural frequency and let that vibration do part of the torques' work.
 
-The two differ in where the flexural strain energy sits in frequency. A quasi-static deflection follows
-the motion's loads, whose bandwidth is a few times 2π/tf (3.3 rad/s for the paper's tf = 1.9 s); a
-vibration sits at the links' frequencies (250–1050 rad/s there). So the strain-energy spectrum of the
-deflection δ(t), split at ω_c = half the lowest flexural rest frequency at the start,
+The quasi-static deflection is the slow manifold of the equations of motion M_r·a = h + S·u split into
+rigid (r: wheels and joints) and flexural (f) rows (a singular perturbation in the links' stiffness, to
+first order): with the flexural accelerations neglected, the rigid rows give the rigid accelerations the
+torques cause, a_r = M_rr⁻¹(h_r + S_r·u), and the flexural rows the deflection that carries them,
 
-    ρ = Σ_{ω > ω_c} |F[Lᵀδ](ω)|² / Σ_ω |F[Lᵀδ](ω)|²      (K = L·Lᵀ, so Σ_ω |F[Lᵀδ]|² ∝ ∫ δᵀKδ dt by Parseval)
+    K·δ_qs = h_f − M_fr·a_r        (h, M at the undeflected state δ = δ̇ = 0).
 
-is the share of the strain energy that vibrates. ``VIBRATING_FRACTION`` = 0.5: vibrating when most of
-it does. δ is resampled on a uniform grid of at least 8 points per period of the highest frequency; a
-rest-to-rest motion starts and ends undeflected, so the transform sees no jump at the ends. K = ∂²V/∂δ²
-at δ = 0 (central differences of the model's potential energy; exact for the quadratic strain energy of
-the linear model). The numbers are always reported beside the label; where the motion is not much slower
-than the links (ω_c below 5·2π/tf) the split is not a clean one and the label says ``unclear``.
+What is left, δ − δ_qs, is vibration. The label compares their strain energies,
+
+    ρ = ⟨½(δ − δ_qs)ᵀK(δ − δ_qs)⟩ / ⟨½δ_qsᵀKδ_qs⟩        (⟨·⟩: the time mean over the solution),
+
+vibrating when ρ > ``VIBRATING_RATIO`` = 10: an order of magnitude more strain energy in vibration than
+the motion's loads bend the links with. Measured (nonlinear paper case 1 at 0.5 kg, minimum effort, the
+default seed's extremal, docs/optimal-control.md: "smooth", peak tip deflection about 1 cm): ρ = 1.1 with
+one mode per link and 3.6 with two; the extremal with about 7 cm tip deflection there carries some 50
+times the strain energy. The numbers are always reported beside the label.
+
+K = ∂²V/∂δ² at δ = 0 (central differences of the model's potential energy; exact for the quadratic strain
+energy of the linear model). A comparison is made on at most ``SAMPLES`` evenly spaced points.
 """
 
 from __future__ import annotations
@@ -26,32 +32,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ExtremalKind", "FlexuralEnergy", "flexural_energy", "VIBRATING_FRACTION"]
+__all__ = ["ExtremalKind", "FlexuralEnergy", "flexural_energy", "VIBRATING_RATIO"]
 
-VIBRATING_FRACTION = 0.5  # ρ above this: vibrating (see the module docstring)
+VIBRATING_RATIO = 10.0  # ρ above this: vibrating (see the module docstring)
+SAMPLES = 400
 
 
 class ExtremalKind(enum.Enum):
     RIGID = "rigid"  # no flexural coordinates
     SMOOTH = "smooth"
     VIBRATING = "vibrating"
-    UNCLEAR = "unclear"  # the links are not much faster than the motion: no clean split
 
 
 @dataclass(frozen=True)
 class FlexuralEnergy:
-    """A trajectory's mean flexural strain energy [J], the share of it above ω_c, and the label."""
+    """Time means of a trajectory's flexural strain energy, its quasi-static and its vibrating part [J]."""
 
     strain_j: float
-    fraction: float
-    split_rad_s: float
+    quasi_static_j: float
+    vibration_j: float
     kind: ExtremalKind
 
+    @property
+    def ratio(self) -> float:
+        """ρ = vibration / quasi-static strain energy (NaN when rigid or unloaded)."""
+        if self.kind is ExtremalKind.RIGID or not self.quasi_static_j > 0:
+            return float("nan")
+        return self.vibration_j / self.quasi_static_j
+
     def summary(self) -> dict:
-        rho = self.fraction
+        rho = self.ratio
         return {"extremal": self.kind.value, "flex_strain_mean_j": self.strain_j,
-                "vibration_fraction": rho if np.isfinite(rho) else None,
-                "vibration_split_rad_s": self.split_rad_s if np.isfinite(self.split_rad_s) else None}
+                "flex_quasi_static_mean_j": self.quasi_static_j, "flex_vibration_mean_j": self.vibration_j,
+                "vibration_ratio": rho if np.isfinite(rho) else None}
 
 
 def _stiffness(model, x: np.ndarray, payload) -> np.ndarray:
@@ -78,33 +91,32 @@ def _stiffness(model, x: np.ndarray, payload) -> np.ndarray:
     return K
 
 
-def flexural_energy(model, t: np.ndarray, x: np.ndarray, payload: np.ndarray) -> FlexuralEnergy:
-    """The flexural strain energy of states ``x`` (nx, N) at times ``t``, its vibrating share, the label."""
-    from madl.ocp.mesh import rest_frequencies
-
+def flexural_energy(model, t: np.ndarray, x: np.ndarray, u: np.ndarray, payload: np.ndarray) -> FlexuralEnergy:
+    """The strain energies of states ``x`` (nx, N) under torques ``u`` (nu, N) at times ``t``, and the label."""
     lay = model.layout
     if lay.n_flex == 0:
-        return FlexuralEnergy(0.0, float("nan"), float("nan"), ExtremalKind.RIGID)
-    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+        return FlexuralEnergy(0.0, 0.0, 0.0, ExtremalKind.RIGID)
+    idx = np.unique(np.linspace(0, np.size(t) - 1, min(SAMPLES, np.size(t))).astype(int))
+    t = np.asarray(t, dtype=float)[idx]
+    x, u = np.asarray(x, dtype=float)[:, idx], np.asarray(u, dtype=float)[:, idx]
     K = _stiffness(model, x[:, 0], payload)
-    w = rest_frequencies(model, x[: lay.nq, 0], payload)
-    w = w[w > 0]
-    split = 0.5 * float(w.min())
+    undeflected = x.copy()
+    undeflected[lay.q_flex] = 0.0
+    undeflected[lay.nq + lay.v_flex.start : lay.nq + lay.v_flex.stop] = 0.0
+    h = np.asarray(model.bias(undeflected, payload)).reshape(lay.nv, -1)
+    S = model.input_matrix()
+    rf, rr = lay.v_flex, slice(0, lay.nu)
+    delta_qs = np.empty((lay.n_flex, t.size))
+    for k in range(t.size):
+        M = np.asarray(model.mass_matrix(undeflected[: lay.nq, k], payload))
+        a_r = np.linalg.solve(M[rr, rr], h[rr, k] + S[rr] @ u[:, k])
+        delta_qs[:, k] = np.linalg.solve(K, h[rf, k] - M[rf, rr] @ a_r)
+    delta = x[lay.q_flex]
     duration = float(t[-1] - t[0])
-    n = int(min(2**18, max(256, 8 * float(w.max()) * duration / (2 * np.pi))))
-    tu = np.linspace(t[0], t[-1], n)
-    delta = np.vstack([np.interp(tu, t, row) for row in x[lay.q_flex]])
-    L = np.linalg.cholesky(K) if np.all(np.linalg.eigvalsh(K) > 0) else np.diag(np.sqrt(np.abs(np.diag(K))))
-    spectrum = np.sum(np.abs(np.fft.rfft(L.T @ delta, axis=1)) ** 2, axis=0)
-    spectrum[1 : (n + 1) // 2] *= 2  # the one-sided spectrum: each bin but 0 (and n/2) stands for two
-    omega = 2 * np.pi * np.fft.rfftfreq(n, duration / (n - 1))
-    total = float(spectrum.sum())
-    strain = float(np.trapezoid(0.5 * np.einsum("in,ij,jn->n", delta, K, delta), tu)) / duration
-    rho = float(spectrum[omega > split].sum() / total) if total > 0 else float("nan")
-    if not np.isfinite(rho):
-        kind = ExtremalKind.SMOOTH
-    elif split < 5 * 2 * np.pi / duration:
-        kind = ExtremalKind.UNCLEAR
-    else:
-        kind = ExtremalKind.VIBRATING if rho > VIBRATING_FRACTION else ExtremalKind.SMOOTH
-    return FlexuralEnergy(strain, rho, split, kind)
+
+    def mean_strain(d):
+        return float(np.trapezoid(0.5 * np.einsum("in,ij,jn->n", d, K, d), t)) / duration
+
+    strain, quasi, vib = mean_strain(delta), mean_strain(delta_qs), mean_strain(delta - delta_qs)
+    kind = ExtremalKind.VIBRATING if vib > VIBRATING_RATIO * quasi else ExtremalKind.SMOOTH
+    return FlexuralEnergy(strain, quasi, vib, kind)

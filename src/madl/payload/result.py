@@ -113,7 +113,7 @@ class Attempt:
         ratio = traj.max_torque_ratio if traj.success and traj.max_torque_ratio is not None else math.inf
         extremal = None
         if model is not None and traj.success:
-            extremal = flexural_energy(model, traj.t, traj.x, traj.payload)
+            extremal = flexural_energy(model, traj.t, traj.x, traj.u, traj.payload)
         return cls(payload_kg=float(payload_kg), status=traj.status, route=route, max_torque_ratio=float(ratio),
                    binding_actuator=traj.binding_actuator, binding_time_s=traj.binding_time_s, cost=traj.cost,
                    solve_time_s=traj.solve_time_s if solve_time_s is None else solve_time_s, n_solves=n_solves,
