@@ -90,9 +90,15 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 
 
 class StrictModel(BaseModel):
-    """Frozen, no unknown keys, no NaN/Inf."""
+    """Frozen, no unknown keys, no NaN/Inf, strict types.
 
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, use_enum_values=False)
+    Strict: a number must be a number (``"0.1"`` and ``true`` are refused), an
+    integer a whole number (``modes = 2.0`` and ``modes = true`` are refused),
+    a flag true or false (``1`` and ``"yes"`` are refused). Only the choices
+    (enums) are read from their string values.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, use_enum_values=False, strict=True)
 
 
 class BaseConfig(StrictModel):
@@ -184,7 +190,7 @@ class ArmConfig(StrictModel):
 
     links: list[LinkConfig] = Field(min_length=1, max_length=6)
     mode_basis: ModeBasisKind = Field(
-        ModeBasisKind.CLAMPED_MASS,
+        ModeBasisKind.CLAMPED_MASS, strict=False,
         description="clamped_free, or clamped_mass: clamped at the joint carrying everything outboard",
     )
     basis_payload: float | None = _q(
@@ -271,7 +277,7 @@ class TaskPointConfig(StrictModel):
     base: PoseConfig | None = None
     joints: list[Finite] | None = _q("rad", None, description="joint angles theta_1..theta_N")
     end_effector: list[Finite] | None = _q("m", None, description="(x_e, y_e) of the tip")
-    elbow: ElbowBranch = ElbowBranch.POSITIVE
+    elbow: ElbowBranch = Field(ElbowBranch.POSITIVE, strict=False)
     wheels: list[Finite] | None = _q("rad", None, description="(theta_r, theta_l); default 0 at the start, free at the goal")
     free: bool = Field(
         False,
@@ -309,7 +315,7 @@ class CostConfig(StrictModel):
     u, q or v in the model's ordering).
     """
 
-    preset: CostPreset = CostPreset.MIN_EFFORT
+    preset: CostPreset = Field(CostPreset.MIN_EFFORT, strict=False)
     R: Finite | list[Finite] | None = Field(None, description="effort weights, one per actuator (> 0)")
     Wp: Finite | list[Finite] | None = Field(None, description="weights on q (X1), one per coordinate (>= 0)")
     Wv: Finite | list[Finite] | None = Field(None, description="weights on v (X2), one per reduced rate (>= 0)")
@@ -350,14 +356,14 @@ class AvoidanceConfig(StrictModel):
     shows how case 3 depends on them).
     """
 
-    method: AvoidMethod = Field(AvoidMethod.POTENTIAL,
+    method: AvoidMethod = Field(AvoidMethod.POTENTIAL, strict=False,
                                 description="potential: cost term (eq. 3.11), both solvers; constraint: clearance >= margin (direct)")
     eta: float = _q("N²·m⁴", 1.0, gt=0, description="weight of the repulsive potential")
     rho0: float = _q("m", 0.2, gt=0, description="influence distance of the potential")
-    potential: PotentialKind = Field(PotentialKind.SMOOTH,
+    potential: PotentialKind = Field(PotentialKind.SMOOTH, strict=False,
                                      description="smooth: ½ηρ0(1/ρ − 1/ρ0)³ (C²); khatib: ½η(1/ρ − 1/ρ0)² (eq. 3.11, C¹)")
     margin: float = _q("m", 0.0, ge=0, description="smallest clearance of the hard constraints")
-    base: BaseShape = Field(BaseShape.FOOTPRINT,
+    base: BaseShape = Field(BaseShape.FOOTPRINT, strict=False,
                             description="footprint: the base rectangle; centre: its centre point only (eq. 3.9 as printed)")
     link_half_width: float = _q("m", 0.0, ge=0, description="half-width of the links")
     payload_radius: float = _q("m", 0.0, ge=0, description="radius of the payload disc at the tip")
@@ -390,7 +396,7 @@ class RobotConfig(StrictModel):
 
     name: str = "unnamed"
     description: str = ""
-    link_model: LinkModel = LinkModel.NONLINEAR
+    link_model: LinkModel = Field(LinkModel.NONLINEAR, strict=False)
     gravity: float = _q("m/s²", 0.0, ge=0, description="along −y; only with a fixed base (vertical-plane arm)")
     base: BaseConfig
     arm: ArmConfig
