@@ -4,32 +4,46 @@ The few names most users need::
 
     from madl import load_config, build_model, simulate
     model = build_model(load_config("paper-case1"))
+
+They are imported on first use, so that ``import madl.cli.guard`` (the command
+line's entry point, which installs the Ctrl-C handler) loads nothing heavy.
 """
 
-from madl.config.load import load_config, parse_config
-from madl.config.schema import LinkModel, RobotConfig
-from madl.errors import ConfigError, ConvergenceError, InputError, MadlError
-from madl.model.model import Model, build_model
-from madl.sim.prescribed import PrescribedMotion, simulate_prescribed
-from madl.sim.simulate import Integrator, TorqueTable, simulate
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "__version__",
-    "load_config",
-    "parse_config",
-    "LinkModel",
-    "RobotConfig",
-    "MadlError",
-    "ConfigError",
-    "InputError",
-    "ConvergenceError",
-    "Model",
-    "build_model",
-    "simulate",
-    "simulate_prescribed",
-    "PrescribedMotion",
-    "TorqueTable",
-    "Integrator",
-]
+_NAMES = {
+    "load_config": "madl.config.load",
+    "parse_config": "madl.config.load",
+    "LinkModel": "madl.config.schema",
+    "RobotConfig": "madl.config.schema",
+    "MadlError": "madl.errors",
+    "ConfigError": "madl.errors",
+    "InputError": "madl.errors",
+    "ConvergenceError": "madl.errors",
+    "Model": "madl.model.model",
+    "build_model": "madl.model.model",
+    "simulate": "madl.sim.simulate",
+    "simulate_prescribed": "madl.sim.prescribed",
+    "PrescribedMotion": "madl.sim.prescribed",
+    "TorqueTable": "madl.sim.simulate",
+    "Integrator": "madl.sim.simulate",
+}
+
+__all__ = ["__version__", *_NAMES]
+
+
+def __getattr__(name: str):
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'madl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_NAMES))

@@ -1,6 +1,6 @@
 """``python -m madl``: the same command line as the ``madl`` script."""
 
-from madl.cli.app import main
+from madl.cli.guard import main
 
 if __name__ == "__main__":
     main()

@@ -21,9 +21,10 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from madl.cli.common import (AvoidChoice, CompileOption, FigureFormatOption, JsonOption, LinkModelOption, ModesOption,
-                             TouchSearch, apply_avoid, err, fail, figure_formats, folder_config, load_model, out,
-                             parse_link_models, say, say_error, trajectory_table, with_modes)
+from madl.cli.common import (AvoidChoice, CompileOption, FigureFormatOption, ForceOption, JsonOption, LinkModelOption,
+                             ModesOption, TouchSearch, apply_avoid, err, fail, figure_formats, folder_config, load_model,
+                             out, out_path, parse_link_models, say, say_error, trajectory_table, with_modes)
+from madl.cli.guard import close_out, open_out
 from madl.cli.studies import STUDIES, compare_table, print_obstacle_study, print_vibration_study
 from madl.config.load import list_examples, load_config
 from madl.errors import MadlError
@@ -212,7 +213,8 @@ def simulate(
         help="CSV of rigid-coordinate histories (t, theta_1.., and theta_r, theta_l or X_F, Y_F, phi), "
         "or 'task' for a smooth rest-to-rest motion of the config's task",
     ),
-    out_dir: Path = typer.Option(..., "--out", help="folder for simulation.csv, summary.json and simulation.png"),
+    out_dir: Path = typer.Option(..., "--out", parser=out_path, help="folder for simulation.csv, summary.json and simulation.png"),
+    force: ForceOption = False,
     link_model: LinkModelOption = None,
     modes: ModesOption = None,
     payload: Optional[float] = typer.Option(None, "--payload", help="payload mass [kg] (default: the config's)"),
@@ -237,9 +239,11 @@ def simulate(
         raise typer.BadParameter("give exactly one of --torques CSV and --prescribed CSV|task", param_hint="--torques")
     try:
         _, model = load_model(config, link_model, modes)
+        folder = open_out(out_dir, "simulate", force)
         with err.status("simulating …"):
             run = run_simulation(model, torques=torques, prescribed=prescribed, payload_mass=payload, t_final=t_final)
         summary = write_simulation_folder(out_dir, model, run, formats)
+        close_out(folder)
     except MadlError as exc:
         fail(exc)
     if as_json:
@@ -283,7 +287,8 @@ def solve(
                                                      "clearance, direct solver) or none (ignore them); default: the "
                                                      "config's task.avoidance"),
     compile_: CompileOption = True,
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, trajectory.csv and figures"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, trajectory.csv and figures"),
+    force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
     as_json: JsonOption = False,
 ) -> None:
@@ -305,6 +310,7 @@ def solve(
         cfg, model = load_model(config, link_model, modes)
         spec = apply_avoid(build_spec(model, payload_mass=payload, impose_bounds=bounds), avoid)
         options = options_for(method, intervals=intervals, compile=compile_)
+        folder = open_out(out_dir, "solve", force)
         with err.status(f"solving ({method.value}, {model.link_model.value}, {spec.payload[0]:g} kg) …") as status:
             traj = solve_ocp(spec, options, raise_on_failure=False,
                              progress=lambda text: status.update(f"{method.value}: {text} …"))
@@ -314,6 +320,7 @@ def solve(
             summary["files"] = write_solve_folder(out_dir, spec, traj, formats)
             summary["figures"] = [name for name in summary["files"] if not name.endswith((".json", ".csv"))]
             summary["out_dir"] = str(out_dir)
+        close_out(folder)
     except MadlError as exc:
         fail(exc)
     if as_json:
@@ -349,7 +356,8 @@ def payload(
     scan: bool = typer.Option(False, "--scan", help="first solve 8 payloads up to --scan-max and plot the largest torque ratio"),
     scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
     compile_: CompileOption = True,
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
+    force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
     as_json: JsonOption = False,
 ) -> None:
@@ -371,6 +379,7 @@ def payload(
     try:
         _, model = load_model(config, link_model, modes)
         spec = apply_avoid(build_spec(model, impose_bounds=False), avoid)
+        folder = open_out(out_dir, "payload", force)
         with err.status("MADL …") as status:
             study = find_madl(spec, criterion, search=SearchMethod(search.value), method=method, m_min=m_min,
                               step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
@@ -379,6 +388,7 @@ def payload(
         if out_dir is not None:
             summary["files"] = write_payload_folder(out_dir, study, formats)
             summary["out_dir"] = str(out_dir)
+        close_out(folder)
     except MadlError as exc:
         fail(exc)
     if as_json:
@@ -404,7 +414,8 @@ def compare(
     accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the touch MADL [kg]"),
     modes: ModesOption = None,
     compile_: CompileOption = True,
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, overlaid figures, the payload tables and each model's trajectory"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, overlaid figures, the payload tables and each model's trajectory"),
+    force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
     as_json: JsonOption = False,
 ) -> None:
@@ -419,6 +430,7 @@ def compare(
     models = parse_link_models(link_models)
     try:
         cfg = with_modes(load_config(config), modes)
+        folder = open_out(out_dir, "compare", force)
         with err.status("comparing …") as status:
             rows = compare_link_models(cfg, models, feasible=feasible, e=accuracy, compile=compile_,
                                        progress=lambda text: status.update(text + " …"))
@@ -426,6 +438,7 @@ def compare(
         if out_dir is not None:
             summary.update(write_compare_folder(out_dir, cfg, rows, summary, f"{cfg.name}: touch MADL per link model",
                                                 formats))
+        close_out(folder)
     except MadlError as exc:
         fail(exc)
     if as_json:
@@ -487,7 +500,7 @@ def animate(
     deflection_scale: float = typer.Option(1.0, "--deflection-scale", help="exaggerate the link deflection by this factor"),
     frames: int = typer.Option(60, "--frames", min=2, help="number of frames"),
     fps: int = typer.Option(15, "--fps", min=1, help="frames per second"),
-    out_file: Optional[Path] = typer.Option(None, "--out", help="animation file (default FOLDER/animation.FORMAT)"),
+    out_file: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="animation file (default FOLDER/animation.FORMAT)"),
 ) -> None:
     """Animate a saved trajectory: the base moving, the links deflected, obstacles, torque ratios.
 
@@ -524,7 +537,8 @@ def run(
     after: float = typer.Option(0.5, "--after", help="case 2: length of the free response after tf for the residual vibration [s]"),
     sweep: bool = typer.Option(True, "--sweep/--no-sweep", help="case 3: also the rigid MADL over eta, rho0 and both base readings"),
     compile_: CompileOption = True,
-    out_dir: Optional[Path] = typer.Option(None, "--out", help="result folder (default results/NAME)"),
+    out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="result folder (default results/NAME)"),
+    force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
     as_json: JsonOption = False,
 ) -> None:
@@ -558,7 +572,8 @@ def run(
         raise typer.BadParameter(f"{after} s: must be > 0", param_hint="--after")
     feas = list(models) if feasible == "all" else [] if feasible == "none" else parse_link_models(feasible, "--feasible")
     try:
-        cfg = with_modes(load_config(study), modes)
+        cfg = with_modes(load_config(f"example:{study}"), modes)
+        folder = open_out(out_dir, f"run {study}", force)
         with err.status(f"{study} …") as status:
             progress = lambda text: status.update(text + " …")  # noqa: E731
             if study == "paper-case2":
@@ -581,6 +596,7 @@ def run(
                            "rows": [r.summary() for r in rows]}
                 summary.update(write_compare_folder(out_dir, cfg, rows, summary,
                                                     f"{study}: trajectories at the touch MADL", formats))
+        close_out(folder)
     except MadlError as exc:
         fail(exc)
     if as_json:
@@ -601,10 +617,7 @@ def run(
 
 
 def main() -> None:
-    """Console-script entry point."""
-    try:
-        app()
-    except MadlError as exc:  # pragma: no cover - commands catch their own
-        for line in str(exc).splitlines():
-            say_error(line)
-        sys.exit(1)
+    """Console-script entry point (an older install's ``madl`` script calls this): see :mod:`madl.cli.guard`."""
+    from madl.cli.guard import main as guarded_main
+
+    guarded_main()

@@ -18,12 +18,13 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from madl.cli.guard import abandon_open
 from madl.config.load import load_config
 from madl.config.schema import AvoidMethod, LinkModel
 from madl.errors import MadlError
 from madl.io.folders import FIGURE_FORMATS
 
-__all__ = ["out", "err", "say", "say_error", "fail", "LinkModelOption", "ModesOption", "FigureFormatOption",
+__all__ = ["out", "err", "say", "say_error", "fail", "out_path", "ForceOption", "LinkModelOption", "ModesOption", "FigureFormatOption",
            "JsonOption", "CompileOption", "AvoidChoice", "TouchSearch", "load_model", "with_modes", "figure_formats",
            "parse_link_models", "apply_avoid", "trajectory_table", "folder_config"]
 
@@ -56,6 +57,9 @@ ModesOption = Annotated[Optional[int], typer.Option(
 FigureFormatOption = Annotated[str, typer.Option(
     "--figure-format", help="figure file formats, comma-separated: png, svg, pdf (e.g. png,pdf for a paper)")]
 JsonOption = Annotated[bool, typer.Option("--json", help="print one JSON object on stdout")]
+ForceOption = Annotated[bool, typer.Option(
+    "--force", help="write into a non-empty --out folder madl did not write (files of the names madl writes are "
+    "replaced); a folder madl wrote before is reused without it (its old files are removed first)")]
 CompileOption = Annotated[bool, typer.Option(
     "--compile/--no-compile", help="compile the CasADi functions with gcc (cached in $MADL_CACHE_DIR)")]
 
@@ -71,10 +75,19 @@ def say_error(text: str) -> None:
 
 
 def fail(exc: MadlError) -> None:
-    """Print a madl error (one line per problem) and exit 1."""
-    for line in str(exc).splitlines() or [type(exc).__name__]:
+    """Print a madl error (one line per problem) and exit 1; an ``--out`` folder it stopped is rolled back or marked."""
+    lines = str(exc).splitlines() or [type(exc).__name__]
+    abandon_open(f"stopped by an error: {lines[0]}")
+    for line in lines:
         say_error(line)
     raise typer.Exit(code=1)
+
+
+def out_path(text: str) -> Path:
+    """``--out``: a path; an empty one is refused (it would mean the current folder)."""
+    if not str(text).strip():
+        raise typer.BadParameter("an empty path; give a folder, e.g. --out results/run1", param_hint="--out")
+    return Path(text)
 
 
 def with_modes(cfg, modes: Optional[int]):

@@ -6,14 +6,20 @@ time. :func:`read_timeseries` returns the columns keyed by bare name.
 
 from __future__ import annotations
 
+import collections
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
 
 from madl.errors import InputError
+from madl.io.files import read_text_file, shorten
 
-__all__ = ["write_timeseries", "read_timeseries", "read_table"]
+__all__ = ["write_timeseries", "read_timeseries", "read_table", "TABLE_MAX_BYTES"]
+
+TABLE_MAX_BYTES = 64 << 20  # 64 MiB: a million rows of five columns
+MAX_COLUMNS = 1000  # a table has t and one column per actuator or coordinate
 
 
 def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]]) -> Path:
@@ -34,10 +40,10 @@ def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]
 def read_table(path: str | Path, what: str = "table") -> dict[str, np.ndarray]:
     """Read a numeric CSV table: a header of names (``name [unit]``), then rows of numbers.
 
-    Lines starting with ``#`` are comments. Every problem — missing file, empty
-    table, a row of the wrong length, a duplicated or empty column name, a
-    non-numeric or non-finite entry — raises :class:`InputError` naming the
-    file, the row and the column.
+    Lines starting with ``#`` are comments. Every problem — missing file, not a
+    regular UTF-8 file of at most 64 MiB, empty table, a row of the wrong
+    length, a duplicated or empty column name, a non-numeric or non-finite
+    entry — raises :class:`InputError` naming the file, the row and the column.
 
     Returns
     -------
@@ -45,18 +51,22 @@ def read_table(path: str | Path, what: str = "table") -> dict[str, np.ndarray]:
         Column name (unit stripped) -> values, shape (N,), in file order.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{what} {str(path)!r}: no such file")
-    with path.open(newline="", encoding="utf-8-sig") as fh:
-        rows = [row for row in csv.reader(line for line in fh if not line.startswith("#")) if row]
+    text = read_text_file(path, what, TABLE_MAX_BYTES, InputError)
+    try:
+        rows = [row for row in csv.reader(line for line in io.StringIO(text, newline="") if not line.startswith("#"))
+                if row]
+    except csv.Error as exc:
+        raise InputError(f"{shorten(str(path))}: not a valid CSV table ({exc})") from None
     if len(rows) < 2:
         raise InputError(f"{path}: need a header line and at least one row of numbers")
+    if len(rows[0]) > MAX_COLUMNS:
+        raise InputError(f"{path}: {len(rows[0])} columns in the header; a table may have at most {MAX_COLUMNS}")
     header = [h.split("[")[0].strip() for h in rows[0]]
     if any(not h for h in header):
         raise InputError(f"{path}: empty column name in the header")
-    dupes = sorted({h for h in header if header.count(h) > 1})
+    dupes = sorted(h for h, n in collections.Counter(header).items() if n > 1)
     if dupes:
-        raise InputError(f"{path}: duplicated column {', '.join(dupes)}")
+        raise InputError(f"{path}: duplicated column {shorten(', '.join(dupes))}")
     data = np.empty((len(rows) - 1, len(header)))
     for r, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -65,9 +75,11 @@ def read_table(path: str | Path, what: str = "table") -> dict[str, np.ndarray]:
             try:
                 value = float(cell)
             except ValueError:
-                raise InputError(f"{path}, line {r}, column {header[c]}: {cell!r} is not a number") from None
+                raise InputError(f"{path}, line {r}, column {shorten(header[c], 40)}: {shorten(repr(cell), 60)} is not a "
+                                 "number") from None
             if not np.isfinite(value):
-                raise InputError(f"{path}, line {r}, column {header[c]}: {cell!r} is not finite")
+                raise InputError(f"{path}, line {r}, column {shorten(header[c], 40)}: {shorten(repr(cell), 60)} is not "
+                                 "finite")
             data[r - 2, c] = value
     return {name: data[:, k] for k, name in enumerate(header)}
 

@@ -19,18 +19,23 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
 from madl.config.schema import LinkModel
 from madl.errors import InputError
+from madl.io.files import read_text_file, shorten
+from madl.io.outdir import MARKER, is_incomplete, marker_text
 from madl.io.jsonio import write_json
 from madl.io.timeseries import read_table, write_timeseries
 from madl.ocp.method import Method
 from madl.ocp.result import Replay, SolveStatus, Trajectory
 
-__all__ = ["save_trajectory", "load_trajectory", "saved_config", "provenance", "read_summary"]
+__all__ = ["save_trajectory", "load_trajectory", "saved_config", "provenance", "read_summary", "SUMMARY_MAX_BYTES"]
+
+SUMMARY_MAX_BYTES = 64 << 20  # the summaries madl writes are a few to a few hundred KiB
 
 _UNITS = {"x": None, "u": "N·m", "lower": "N·m", "upper": "N·m", "lam": "", "torque_ratio": "", "t": "s"}
 _ENUMS = {"method": Method, "link_model": LinkModel, "status": SolveStatus}
@@ -116,14 +121,28 @@ def save_trajectory(traj: Trajectory, folder: str | Path, extra: dict | None = N
 
 
 def read_summary(folder: str | Path) -> dict:
-    """The parsed ``summary.json`` of a result folder (InputError naming the file when it is missing or broken)."""
-    path = Path(folder) / "summary.json"
-    if not path.is_file():
+    """The parsed ``summary.json`` of a result folder.
+
+    Raises :class:`InputError` naming the file when it is missing or broken,
+    and when the folder is marked ``INCOMPLETE`` (a command was interrupted,
+    stopped by an error, or is still writing it).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: {'no such folder' if not folder.exists() else 'not a folder'} (give a result "
+                         "folder written with --out)")
+    if is_incomplete(folder):
+        raise InputError(f"{folder}: incomplete ({marker_text(folder)}); its files are partial: run the command "
+                         f"again (see {folder / MARKER})")
+    path = folder / "summary.json"
+    if not os.path.lexists(path):
         raise InputError(f"{path}: not found (a result folder has summary.json; one without it is incomplete)")
+    text = read_text_file(path, "summary", SUMMARY_MAX_BYTES, InputError)
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc}); the folder may have been written by an interrupted run")
+        record = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise InputError(f"{path}: not valid JSON ({shorten(str(exc), 120)}); the folder may have been written by an "
+                         "interrupted run") from None
     if not isinstance(record, dict):
         raise InputError(f"{path}: must hold a JSON object")
     return record
@@ -159,9 +178,25 @@ def _field_value(f: dataclasses.Field, value):
 
 
 def load_trajectory(folder: str | Path) -> Trajectory:
-    """Read a folder written by :func:`save_trajectory` back into an equal Trajectory."""
+    """Read a folder written by :func:`save_trajectory` back into an equal Trajectory.
+
+    Raises :class:`InputError` naming the file and the entry when summary.json
+    or trajectory.csv lacks something or holds a value of the wrong kind
+    (a truncated or hand-edited folder).
+    """
     folder = Path(folder)
     record = read_summary(folder)
+    try:
+        return _trajectory_from(folder, record)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        what = f"no entry {exc.args[0]!r}" if isinstance(exc, KeyError) else shorten(str(exc), 160)
+        raise InputError(f"{folder / 'summary.json'}: does not describe a trajectory madl can read ({what}); it may "
+                         "have been truncated, edited or written by another version of madl") from None
+
+
+def _trajectory_from(folder: Path, record: dict) -> Trajectory:
     if "trajectory" not in record:
         raise InputError(f"{folder / 'summary.json'}: holds no trajectory (not a trajectory folder, or written by "
                          "an older madl)")
