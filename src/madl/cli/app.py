@@ -257,7 +257,7 @@ def simulate(
 
 def _print_simulation(summary: dict) -> None:
     table = Table("quantity", "value")
-    for key in ("config", "kind", "link_model", "payload_kg", "success", "t_final_s", "end_effector_final_m",
+    for key in ("config", "kind", "link_model", "payload_kg", "success", "status", "t_final_s", "end_effector_final_m",
                 "max_abs_torque_Nm", "max_abs_tip_deflection_m", "max_tip_deviation_m",
                 "max_energy_balance_J", "max_constraint_residual_m_s", "wall_time_s", "out_dir"):
         if key in summary:

@@ -34,7 +34,7 @@ from scipy.interpolate import CubicSpline
 from madl.errors import InputError
 from madl.io.timeseries import read_table
 from madl.model.model import Model
-from madl.sim.simulate import Integrator, SimulationStatus
+from madl.sim.simulate import GrowthBound, Integrator, SimulationStatus
 
 __all__ = ["PrescribedMotion", "PrescribedResult", "simulate_prescribed"]
 
@@ -313,26 +313,45 @@ def simulate_prescribed(
         dz[nb + nf :] = af
         return dz
 
+    growth = GrowthBound.of(model, p, rates=False)  # the rates are the user's; the deflections must stay bounded
+    x_probe = np.zeros(lay.nx)
+
+    def blown_up(t, z):  # a terminal event: > 0 while every tip deflection is smaller than its link
+        x_probe[lay.q_flex] = z[nb : nb + nf]
+        return 1.0 - growth.ratio(x_probe)
+
+    blown_up.terminal = True
     start = time.perf_counter()
     t_out = np.linspace(motion.t[0], motion.t[-1], n_out)
-    sol = solve_ivp(rhs, (motion.t[0], motion.t[-1]), z0, method=method.value, t_eval=t_out, rtol=rtol, atol=atol)
+    sol = solve_ivp(rhs, (motion.t[0], motion.t[-1]), z0, method=method.value, t_eval=t_out, rtol=rtol, atol=atol,
+                    events=blown_up if nf else None)
+    diverged = sol.status == 1
     ok = sol.status == 0 and np.all(np.isfinite(sol.y))
-    X = np.zeros((lay.nx, sol.t.size))
-    U = np.zeros((lay.nu, sol.t.size))
-    for k, t in enumerate(sol.t):
-        q, v, aa, af, M, h = accelerations(t, sol.y[:, k])
+    t_out, y_out = sol.t, sol.y
+    if diverged:  # the state where it passed the bound is the last output
+        t_out, y_out = np.append(t_out, sol.t_events[0][0]), np.hstack([y_out, sol.y_events[0][0][:, None]])
+    X = np.zeros((lay.nx, t_out.size))
+    U = np.zeros((lay.nu, t_out.size))
+    for k, t in enumerate(t_out):
+        q, v, aa, af, M, h = accelerations(t, y_out[:, k])
         X[:, k] = np.concatenate([q, v])
         U[:, k] = M[fa, fa] @ aa + M[fa, ff] @ af - h[fa]
-    defl = np.zeros((lay.n_links, sol.t.size))
+    defl = np.zeros((lay.n_links, t_out.size))
     for i, link in enumerate(model.params.links):
         if link.n_modes:
             defl[i] = X[lay.q_link_flex(i)].T @ model.basis(i, p).shape(link.length)[:, 0]
     rigid_q = X[: lay.nq].copy()
     rigid_q[lay.q_flex] = 0.0
-    dev = np.linalg.norm(model.tip(X[: lay.nq], p) - model.tip(rigid_q, p), axis=0) if sol.t.size else np.zeros(0)
+    dev = np.linalg.norm(model.tip(X[: lay.nq], p) - model.tip(rigid_q, p), axis=0) if t_out.size else np.zeros(0)
+    if diverged:
+        x_probe[lay.q_flex] = sol.y_events[0][0][nb : nb + nf]
+        status, message = SimulationStatus.DIVERGED, growth.describe(x_probe, float(sol.t_events[0][0]))
+    elif ok:
+        status, message = SimulationStatus.SUCCESS, str(sol.message)
+    else:
+        status, message = SimulationStatus.FAILED, f"integration failed: {sol.message}"
     return PrescribedResult(
-        t=sol.t, x=X, u=U, tip_deflection=defl, tip_deviation=np.atleast_1d(dev), lateral_slip=slip,
-        status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,
-        message=str(sol.message) if ok else f"integration failed: {sol.message}",
+        t=t_out, x=X, u=U, tip_deflection=defl, tip_deviation=np.atleast_1d(dev), lateral_slip=slip,
+        status=status, message=message,
         wall_time_s=time.perf_counter() - start, payload=p, x_names=lay.x_names, u_names=lay.u_names,
     )

@@ -12,6 +12,12 @@ tight-tolerance checks (energy conservation).
 The work done by the actuators, W(t) = ∫ u·omega dt, is integrated alongside
 the state, so that E(t) − E(0) − W(t) measures the energy balance (zero up to
 the integrator's error when there is no modal damping).
+
+A simulation that blows up (torques in the wrong unit, a linear link spun
+past its first frequency) stops as soon as the state passes the growth bound
+(:class:`GrowthBound`): a wheel or joint rate above ``MAX_RATE_RAD_S``, or a
+link's tip deflection larger than the link's length. Its status is then
+``DIVERGED`` and its message says what grew, when, and to what.
 """
 
 from __future__ import annotations
@@ -29,7 +35,12 @@ from madl.errors import InputError
 from madl.io.timeseries import read_table
 from madl.model.model import Model
 
-__all__ = ["Integrator", "SimulationStatus", "SimulationResult", "TorqueTable", "simulate"]
+__all__ = ["Integrator", "SimulationStatus", "SimulationResult", "TorqueTable", "GrowthBound", "MAX_RATE_RAD_S",
+           "simulate"]
+
+# A wheel or joint turning faster than this (about 95 000 rpm, some 50 times the no-load speed of the
+# paper's motors) is a blow-up, not a motion: torques given in N·mm instead of N·m reach it in milliseconds.
+MAX_RATE_RAD_S = 1e4
 
 
 class Integrator(enum.Enum):
@@ -54,7 +65,73 @@ class Integrator(enum.Enum):
 
 class SimulationStatus(enum.Enum):
     SUCCESS = "success"
-    FAILED = "failed"
+    FAILED = "failed"  # the integrator stopped (too much work, NaN)
+    DIVERGED = "diverged"  # the state passed the growth bound (GrowthBound)
+
+
+@dataclass(frozen=True)
+class GrowthBound:
+    """When a simulated state has blown up: a rigid rate past ``MAX_RATE_RAD_S``, or a tip deflection past its link.
+
+    ``ratio(x)`` is the largest of |omega_k| / MAX_RATE_RAD_S over the wheel
+    and joint rates (when ``rates``) and |w_i(L_i)| / L_i over the links' tip
+    deflections w_i(L_i) = Σ_j phi_ij(L_i)·q_ij; the state is past the bound
+    when it is >= 1.
+    """
+
+    rate_index: np.ndarray  # x entries of the wheel and joint rates (empty: not bounded)
+    rate_names: tuple[str, ...]
+    links: tuple[tuple[int, np.ndarray, np.ndarray, float], ...]  # (link, x entries, tip shape values, length [m])
+
+    @classmethod
+    def of(cls, model: Model, payload: np.ndarray, *, rates: bool = True) -> "GrowthBound":
+        lay = model.layout
+        idx = np.arange(lay.nx)[lay.x_actuated_speeds] if rates else np.zeros(0, dtype=int)
+        links = []
+        for i, link in enumerate(model.params.links):
+            sl = lay.q_link_flex(i)
+            if sl.stop > sl.start:
+                shape = np.asarray(model.basis(i, payload).shape(link.length), dtype=float)[:, 0]
+                links.append((i, np.arange(lay.nx)[sl], shape, float(link.length)))
+        return cls(idx, tuple(lay.x_names[k] for k in idx), tuple(links))
+
+    def ratios(self, x: np.ndarray) -> np.ndarray:
+        """(n_bounds, N) |quantity| / bound for states ``x`` (nx, N)."""
+        x = np.asarray(x, dtype=float).reshape(np.shape(x)[0], -1)
+        rows = [np.abs(x[self.rate_index]) / MAX_RATE_RAD_S] if self.rate_index.size else []
+        rows += [np.abs(shape @ x[idx])[None, :] / length for _, idx, shape, length in self.links]
+        return np.vstack(rows) if rows else np.zeros((0, x.shape[1]))
+
+    def ratio(self, x: np.ndarray) -> float:
+        """The largest ratio over the bounds for one state ``x`` (nx,) (NaN counts as past the bound)."""
+        r = self.ratios(np.asarray(x, dtype=float)[:, None])
+        if r.size == 0:
+            return 0.0
+        return float("inf") if not np.all(np.isfinite(r)) else float(np.max(r))
+
+    def ratio_sx(self, x):
+        """The same largest ratio as a CasADi expression of x (0 when nothing is bounded)."""
+        import casadi as ca
+
+        terms = [ca.fabs(x[int(k)]) / MAX_RATE_RAD_S for k in self.rate_index]
+        terms += [ca.fabs(ca.dot(ca.DM(shape), x[[int(k) for k in idx]])) / length for _, idx, shape, length in self.links]
+        return ca.mmax(ca.vertcat(*terms)) if terms else ca.DM(0.0)
+
+    def describe(self, x: np.ndarray, t: float, when: str = "at") -> str:
+        """What grew past its bound in state ``x`` (nx,) at (``when="by"``: by) time ``t``, for the message."""
+        r = self.ratios(np.asarray(x, dtype=float)[:, None])[:, 0]
+        r = np.where(np.isfinite(r), r, np.inf)
+        k = int(np.argmax(r))
+        x = np.asarray(x, dtype=float)
+        if k < self.rate_index.size:
+            value = x[self.rate_index[k]]
+            return (f"diverged {when} t = {t:.4g} s: {self.rate_names[k]} reached {value:.3g} rad/s, past the bound of "
+                    f"{MAX_RATE_RAD_S:g} rad/s on a wheel or joint rate (are the torques in N·m?)")
+        i, idx, shape, length = self.links[k - self.rate_index.size]
+        value = float(shape @ x[idx])
+        return (f"diverged {when} t = {t:.4g} s: link {i + 1}'s tip deflection reached {value:.3g} m, more than the "
+                f"link's length of {length:g} m (the bound on a deflection; a linear link spun past its first "
+                "frequency grows without limit: use link_model = \"nonlinear\")")
 
 
 @dataclass(frozen=True)
@@ -272,17 +349,28 @@ def simulate(
         J[-1, w_sl] = u
         return J
 
+    growth = GrowthBound.of(model, p)
+    if growth.ratio(x0) >= 1.0:
+        raise InputError(f"x0 is past the growth bound already: {growth.describe(x0, 0.0).split(': ', 1)[1]}")
+
+    def blown_up(t, z):  # a terminal event: > 0 while the state is within the growth bound
+        return 1.0 - growth.ratio(z[:-1])
+
+    blown_up.terminal = True
     start = time.perf_counter()
     kwargs = {"jac": jac} if method.uses_jacobian else {}
     sol = solve_ivp(
         rhs, (0.0, t_final), np.append(x0, 0.0), method=method.value, t_eval=t_eval,
-        rtol=rtol, atol=atol, dense_output=True, **kwargs,
+        rtol=rtol, atol=atol, dense_output=True, events=blown_up, **kwargs,
     )
     wall = time.perf_counter() - start
+    diverged = sol.status == 1
     ok = sol.status == 0 and np.all(np.isfinite(sol.y))
-    t_out = sol.t
-    X = sol.y[:-1]
-    W = sol.y[-1]
+    t_out, y_out = sol.t, sol.y
+    if diverged:  # the state where it passed the bound is the last output
+        t_out, y_out = np.append(t_out, sol.t_events[0][0]), np.hstack([y_out, sol.y_events[0][0][:, None]])
+    X = y_out[:-1]
+    W = y_out[-1]
     U = np.stack([np.asarray(u_of_t(t), dtype=float) for t in t_out], axis=1) if t_out.size else np.zeros((lay.nu, 0))
     T, V = model.energy(X, p) if t_out.size else (np.zeros(0), np.zeros(0))
     T, V = np.atleast_1d(T), np.atleast_1d(V)
@@ -297,13 +385,24 @@ def simulate(
         dq = (qs(tc - 2 * h) - 8 * qs(tc - h) + 8 * qs(tc + h) - qs(tc + 2 * h)) / (12 * h)
         X_c = sol.sol(tc)[: lay.nq]
         resid = np.max(np.abs(model.constraint_residual(X_c, dq)), axis=0)
+    if diverged:
+        status, message = SimulationStatus.DIVERGED, growth.describe(sol.y_events[0][0][:-1], float(sol.t_events[0][0]))
+    elif ok:
+        status, message = SimulationStatus.SUCCESS, str(sol.message)
+    else:
+        status, message = SimulationStatus.FAILED, f"integration failed: {sol.message}"
     return SimulationResult(
         t=t_out, x=X, u=U, kinetic=T, potential=V, energy=T + V, work=W, constraint_residual=resid,
-        status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,
-        message=str(sol.message) if ok else f"integration failed: {sol.message}",
+        status=status, message=message,
         method=method, rtol=rtol, atol=atol, n_rhs=int(sol.nfev), n_jac=int(sol.njev),
         wall_time_s=wall, payload=p, x_names=lay.x_names, u_names=lay.u_names,
     )
+
+
+def _status(ok: bool, diverged: bool) -> SimulationStatus:
+    if diverged:
+        return SimulationStatus.DIVERGED
+    return SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED
 
 
 def _simulate_cvodes(model: Model, x0, torques, t_final, p, theta, rtol, atol, t_eval, compile,
@@ -332,10 +431,16 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, theta, rtol, atol, t
     u = ca.interpolant("torques", "linear", [tt], uu.ravel(order="F"))(tau)
     xdot = f(x, u, ca.DM(theta))
     omega = x[lay.x_actuated_speeds]
-    dae = {"x": ca.vertcat(x, tau, work), "ode": ca.vertcat(xdot, 1.0, ca.dot(u, omega))}
+    # past the growth bound the state freezes (dx/dt = 0, exactly the same ODE below it), so a blow-up costs
+    # CVODES a few steps instead of millions; the outputs then show it (GrowthBound.ratio >= 1)
+    growth = GrowthBound.of(model, p)
+    frozen = growth.ratio_sx(x) >= 1.0
+    dae = {"x": ca.vertcat(x, tau, work),
+           "ode": ca.vertcat(ca.if_else(frozen, ca.DM.zeros(lay.nx), xdot), 1.0,
+                             ca.if_else(frozen, 0.0, ca.dot(u, omega)))}
     grid = t_eval[t_eval > 0.0]
     start = time.perf_counter()
-    ok, message, xs, stats = True, "CVODES reached t_final", np.zeros((lay.nx + 2, 0)), {}
+    ok, diverged, message, xs, stats = True, False, "CVODES reached t_final", np.zeros((lay.nx + 2, 0)), {}
     if grid.size:
         try:
             integ = ca.integrator("replay", "cvodes", dae, 0.0, grid,
@@ -356,11 +461,16 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, theta, rtol, atol, t
         t_out = t_eval
         ok = bool(np.all(np.isfinite(X)))
         message = message if ok else "integration failed: CVODES returned NaN or Inf"
+        past = np.flatnonzero(np.max(growth.ratios(X), axis=0, initial=0.0) >= 1.0) if ok else []
+        if len(past):  # frozen at the bound: keep the samples before it and the first one past it
+            k = int(past[0])
+            diverged, message = True, growth.describe(X[:, k], float(t_out[k]), "by")  # the first output past it
+            X, W, t_out = X[:, : k + 1], W[: k + 1], t_out[: k + 1]
     if not diagnostics:
         nan = np.full(t_out.size, np.nan)
         return SimulationResult(
             t=t_out, x=X, u=np.full((lay.nu, t_out.size), np.nan), kinetic=nan, potential=nan, energy=nan, work=W,
-            constraint_residual=nan, status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED,
+            constraint_residual=nan, status=_status(ok, diverged),
             message=message, method=Integrator.CVODES, rtol=rtol, atol=atol, n_rhs=int(stats.get("nfevals", 0)),
             n_jac=int(stats.get("nlinsetups", 0)), wall_time_s=wall, payload=p, x_names=lay.x_names,
             u_names=lay.u_names,
@@ -375,7 +485,7 @@ def _simulate_cvodes(model: Model, x0, torques, t_final, p, theta, rtol, atol, t
         resid = np.max(np.abs(model.constraint_residual(X[: lay.nq], qdot)), axis=0)
     return SimulationResult(
         t=t_out, x=X, u=U, kinetic=T, potential=V, energy=T + V, work=W, constraint_residual=resid,
-        status=SimulationStatus.SUCCESS if ok else SimulationStatus.FAILED, message=message,
+        status=_status(ok, diverged), message=message,
         method=Integrator.CVODES, rtol=rtol, atol=atol, n_rhs=int(stats.get("nfevals", 0)),
         n_jac=int(stats.get("nlinsetups", 0)), wall_time_s=wall, payload=p, x_names=lay.x_names, u_names=lay.u_names,
     )
