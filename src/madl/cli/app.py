@@ -12,7 +12,6 @@ search), 2 a usage error (Typer: unknown option, bad choice).
 from __future__ import annotations
 
 import enum
-import sys
 from pathlib import Path
 from typing import Optional
 
@@ -56,7 +55,7 @@ def _print_json(data) -> None:
 @app.command()
 def examples(
     name: Optional[str] = typer.Argument(None, help="a bundled example: print it (or copy it with --copy)"),
-    copy: Optional[Path] = typer.Option(None, "--copy", help="write the example to this file, to edit as your own"),
+    copy: Optional[str] = typer.Option(None, "--copy", help="write the example to this file, to edit as your own"),
     force: bool = typer.Option(False, "--force", help="with --copy: overwrite an existing file"),
 ) -> None:
     """List the bundled example configurations (usable wherever CONFIG is asked), print or copy one.
@@ -64,6 +63,8 @@ def examples(
     Examples: madl examples; madl examples three-link-arm; madl examples three-link-arm --copy my-arm.toml
     """
     from madl.config.load import example_path
+    from madl.errors import InputError
+    from madl.io.files import write_text_file
 
     if name is None:
         if copy is not None:
@@ -81,20 +82,10 @@ def examples(
     if copy is None:
         print(text, end="")
         return
-    if copy.is_dir():
-        say_error(f"{copy}: is a folder; give the file to write, e.g. {copy / (name + '.toml')}")
-        raise typer.Exit(code=1)
-    if copy.exists() and not force:
-        say_error(f"{copy}: already exists (use --force to overwrite)")
-        raise typer.Exit(code=1)
-    if copy.parent != Path("") and not copy.parent.is_dir():
-        say_error(f"{copy.parent}: no such folder")
-        raise typer.Exit(code=1)
     try:
-        copy.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        say_error(f"{copy}: cannot write it ({exc.strerror})")
-        raise typer.Exit(code=1)
+        write_text_file(copy, text, force=force, error=InputError, suggestion=f"{name}.toml")
+    except MadlError as exc:
+        fail(exc)
     say(f"written {copy} (the bundled {name}; edit it, then e.g. madl info {copy})")
 
 
@@ -506,6 +497,8 @@ def animate(
 
     Example: madl animate results/paper-case1/touch-nonlinear --deflection-scale 10
     """
+    from madl.errors import InputError
+    from madl.io.files import check_file_target
     from madl.io.folders import config_obstacles
     from madl.io.trajectory import load_trajectory
     from madl.model.model import build_model
@@ -516,7 +509,8 @@ def animate(
         cfg = folder_config(folder, config, modes)
         model = build_model(cfg, traj.link_model)
         influence = cfg.task.avoidance.rho0 if cfg.task is not None and cfg.obstacles else None
-        target = out_file or folder / f"animation.{fmt}"
+        target = check_file_target(out_file or folder / f"animation.{fmt}", force=True, error=InputError,
+                                   suggestion=f"animation.{fmt}")
         with err.status(f"rendering {frames} frames …"):
             path = animate_trajectory(model, traj, target, fmt=fmt, frames=frames, fps=fps,
                                       deflection_scale=deflection_scale, obstacles=config_obstacles(cfg),

@@ -24,6 +24,7 @@ __all__ = [
     "BaseShape",
     "ElbowBranch",
     "StrictModel",
+    "MAX_COORDINATE_M",
     "BaseConfig",
     "LinkConfig",
     "ArmConfig",
@@ -87,6 +88,12 @@ def _q(unit: str, default=..., **constraints):
 
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+# Positions in the plane (poses, end-effector targets, obstacles) lie within ±MAX_COORDINATE_M: a workspace of
+# a thousand kilometres is far beyond a mobile manipulator, and squares of larger numbers overflow the
+# clearance and cost computations (1e300 m became "NaN positions").
+MAX_COORDINATE_M = 1e6
+Coordinate = Annotated[float, Field(allow_inf_nan=False, ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M)]
 
 
 class StrictModel(BaseModel):
@@ -250,8 +257,8 @@ class ActuatorConfig(StrictModel):
 class PoseConfig(StrictModel):
     """Planar pose of the mounting point F and the base heading."""
 
-    x: float = _q("m")
-    y: float = _q("m")
+    x: float = _q("m", ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M)
+    y: float = _q("m", ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M)
     phi_deg: float | None = _q("deg", None)
     phi: float | None = _q("rad", None)
 
@@ -276,7 +283,7 @@ class TaskPointConfig(StrictModel):
 
     base: PoseConfig | None = None
     joints: list[Finite] | None = _q("rad", None, description="joint angles theta_1..theta_N")
-    end_effector: list[Finite] | None = _q("m", None, description="(x_e, y_e) of the tip")
+    end_effector: list[Coordinate] | None = _q("m", None, description="(x_e, y_e) of the tip")
     elbow: ElbowBranch = Field(ElbowBranch.POSITIVE, strict=False)
     wheels: list[Finite] | None = _q("rad", None, description="(theta_r, theta_l); default 0 at the start, free at the goal")
     free: bool = Field(
@@ -338,8 +345,8 @@ class CostConfig(StrictModel):
 class ObstacleConfig(StrictModel):
     """A circular obstacle in the plane."""
 
-    centre: list[Finite] = Field(..., description="(x, y) [m]")
-    radius: float = _q("m", gt=0)
+    centre: list[Coordinate] = _q("m", description="(x, y)")
+    radius: float = _q("m", gt=0, le=MAX_COORDINATE_M)
 
     @field_validator("centre")
     @classmethod

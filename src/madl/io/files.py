@@ -17,7 +17,7 @@ from pathlib import Path
 
 from madl.errors import MadlError
 
-__all__ = ["read_text_file", "path_problem", "describe_size", "shorten"]
+__all__ = ["read_text_file", "write_text_file", "check_file_target", "path_problem", "describe_size", "shorten"]
 
 _KINDS = (
     (stat.S_ISDIR, "a folder"),
@@ -133,3 +133,53 @@ def _decode(data: bytes, shown: str, error: type[MadlError]) -> str:
         column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
         raise error(f"{shown}: is not UTF-8 text (byte 0x{data[exc.start]:02x} at line {line}, column {column}); "
                     "save it as UTF-8") from None
+
+
+def check_file_target(path: str | Path, *, force: bool, error: type[MadlError], suggestion: str = "NAME.toml") -> Path:
+    """Check that a regular file may be written at ``path`` (new, or existing with ``force``), changing nothing.
+
+    Refused, with one line: a folder (or a path ending in a separator), an
+    existing file without ``force``, an existing FIFO or device (never
+    opened: writing to a FIFO waits for a reader), a missing parent folder.
+    """
+    raw = str(path)
+    path = Path(path)
+    shown = shorten(raw)
+    if raw == "":
+        raise error("an empty file name")
+    if os.path.isdir(path):
+        raise error(f"{shown}: is a folder; give the file to write, e.g. {shorten(str(path / suggestion))}")
+    if raw.endswith(("/", os.sep)):
+        raise error(f"{shown}: ends with a '/'; give the file to write, e.g. {shorten(str(path / suggestion))}")
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        info = None
+    except OSError as exc:
+        raise error(f"{shown}: {path_problem(exc)}") from None
+    if info is not None:
+        kind = None if os.path.isfile(path) else ("a broken symbolic link" if stat.S_ISLNK(info.st_mode) and
+                                                   not os.path.exists(path) else _kind(os.stat(path).st_mode))
+        if kind is not None:
+            raise error(f"{shown}: exists and is {kind}; madl writes regular files only")
+        if not force:
+            raise error(f"{shown}: already exists (use --force to overwrite)")
+    if not path.parent.is_dir():
+        raise error(f"{shorten(str(path.parent))}: no such folder")
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise error(f"{shorten(str(path.parent))}: not writable (permission denied)")
+    return path
+
+
+def write_text_file(path: str | Path, text: str, *, force: bool, error: type[MadlError],
+                    suggestion: str = "NAME.toml") -> Path:
+    """Write ``text`` to the regular file ``path`` atomically, after :func:`check_file_target`."""
+    path = check_file_target(path, force=force, error=error, suggestion=suggestion)
+    tmp = path.parent / f".{path.name[:200]}.{os.getpid()}.tmp"
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise error(f"{shorten(str(path))}: cannot write it ({path_problem(exc)})") from None
+    return path

@@ -35,6 +35,7 @@ overflow-free form cosh z − s·sinh z = ((1 − s)·e^z + (1 + s)·e^-z)/2 wit
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -307,8 +308,14 @@ def build_mode_basis(
     rho = mass / length
     if kind is ModeBasisKind.CLAMPED_FREE:
         tip_mass, tip_inertia = 0.0, 0.0
+    with np.errstate(all="ignore"):
+        scale = np.float64(rho) * np.float64(length) ** 3  # rho·L³ [kg·m²], the inertia the tip inertia is measured in
+    if not (math.isfinite(rho) and rho > 0 and np.isfinite(scale) and scale > 0):
+        raise ConfigError(
+            f"{field_path}: length = {length:g} m with mass = {mass:g} kg is beyond floating point (mass per length "
+            f"{rho:g} kg/m, rho·L³ = {float(scale):g} kg·m²): give the length in m and the mass in kg")
     mu = tip_mass / (rho * length)
-    j = tip_inertia / (rho * length**3)
+    j = tip_inertia / float(scale)
     lams = eigenvalues(n, mu, j)
     sig = np.zeros(n)
     oms = np.zeros(n)
