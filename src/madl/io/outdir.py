@@ -99,14 +99,14 @@ def _read_record(folder: Path) -> dict | None:
     return record
 
 
-def _check_path(folder: Path) -> None:
+def _check_path(folder: str | Path) -> None:
     """Refuse what cannot become a folder madl writes into, without changing anything."""
     text = str(folder)
     if text.strip() == "":
         raise OutputFolderError("--out '': an empty path; give a folder, e.g. --out results/run1")
     if "\x00" in text:
         raise OutputFolderError(f"--out {shorten(repr(text))}: the path contains a NUL character")
-    probe = Path(os.path.abspath(folder))
+    probe = Path(os.path.abspath(text))
     for part in [probe, *probe.parents]:
         try:
             os.stat(part)
@@ -218,8 +218,8 @@ def claim_folder(folder: str | Path, command: str, *, force: bool = False) -> Re
     OutputFolderError
         The folder cannot be used, or is a non-empty folder madl did not write and ``force`` is False.
     """
+    _check_path(folder)  # before Path(): Path("") is the current folder
     folder = Path(folder)
-    _check_path(folder)
     text = shorten(str(folder))
     created = not os.path.lexists(folder)
     try:
