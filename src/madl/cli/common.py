@@ -71,7 +71,7 @@ def say(text: str) -> None:
 
 def say_error(text: str) -> None:
     """``error: <text>`` on stderr, the text printed literally (it may hold paths or values with brackets)."""
-    err.print(Text.assemble(("error: ", "bold red"), str(text)))
+    err.print(Text.assemble(("error: ", "bold red"), str(text)), soft_wrap=True)  # one line: the terminal wraps it
 
 
 def fail(exc: MadlError) -> None:
