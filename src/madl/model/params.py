@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from madl.config.schema import LinkModel, ModeBasisKind, RobotConfig
-from madl.errors import InputError
+from madl.errors import ConfigError, InputError
 from madl.model.modes import ModeBasis, build_mode_basis
 
 __all__ = ["BaseParams", "LinkParams", "RobotParams", "build_params", "outboard_tip_load", "check_payload"]
@@ -159,7 +159,15 @@ class RobotParams:
             raw = [(lk.length, lk.mass, lk.hub_mass, lk.hub_inertia) for lk in self.links]
             out = []
             for i, lk in enumerate(self.links):
-                tip_mass, tip_inertia = outboard_tip_load(raw, i, m, j)
+                try:
+                    tip_mass, tip_inertia = outboard_tip_load(raw, i, m, j)
+                except OverflowError:
+                    tip_mass, tip_inertia = math.inf, math.inf
+                if not (math.isfinite(tip_mass) and math.isfinite(tip_inertia)):
+                    raise ConfigError(
+                        f"arm.links[{i}]: the load it carries at its tip (everything outboard and the payload) is "
+                        f"beyond floating point (M_t = {tip_mass:g} kg, J_t = {tip_inertia:g} kg·m²): the outboard "
+                        "lengths, masses or the payload are too large")
                 out.append(build_mode_basis(lk.n_modes, lk.length, lk.mass, lk.EI, self.mode_basis, tip_mass,
                                             tip_inertia, field_path=f"arm.links[{i}]"))
             if len(self._bases) > 256:  # a long search: keep memory bounded
@@ -227,8 +235,11 @@ def build_params(config: RobotConfig, link_model: LinkModel | None = None) -> Ro
             width=b.width,
         )
     links = []
-    for lk in config.arm.links:
+    for i, lk in enumerate(config.arm.links):
         n = 0 if model is LinkModel.RIGID else lk.modes
+        if not (math.isfinite(lk.flexural_rigidity) and lk.flexural_rigidity > 0):
+            raise ConfigError(f"arm.links[{i}]: EI = E·I = {lk.flexural_rigidity:g} N·m² is beyond floating point "
+                              f"(E = {lk.E} Pa, I = {lk.I} m⁴)")
         links.append(LinkParams(length=lk.length, mass=lk.mass, EI=lk.flexural_rigidity, hub_mass=lk.hub_mass,
                                 hub_inertia=lk.hub_inertia, damping_ratio=lk.damping_ratios[:n], n_modes=n))
     act = config.actuators
