@@ -115,3 +115,13 @@ def test_abandon_rolls_back_an_untouched_folder_and_explains_a_touched_one(tmp_p
     claim = _claim_and_write(folder, {"payload_attempts.csv": "partial"}, command="payload")
     claim.abandon("stopped by an error: bad")
     assert (folder / MARKER).read_text(encoding="utf-8").startswith("payload stopped: stopped by an error: bad")
+
+
+def test_abandon_keeps_a_reused_folder_madl_s(tmp_path):
+    folder = tmp_path / "project"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine", encoding="utf-8")
+    _claim_and_write(folder, {"summary.json": "{}"}, force=True).complete()
+    claim_folder(folder, "solve").abandon("stopped by an error: bad")  # nothing written this time
+    assert sorted(os.listdir(folder)) == [RECORD, "notes.txt"] and not is_incomplete(folder)
+    claim_folder(folder, "solve").complete()  # still madl's folder: no --force needed

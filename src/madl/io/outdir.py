@@ -154,10 +154,12 @@ class ResultFolder:
             return
         try:
             if not self.written():
-                for name in (MARKER, RECORD):
-                    (self.path / name).unlink(missing_ok=True)
                 if self.created:
+                    for name in (MARKER, RECORD):
+                        (self.path / name).unlink(missing_ok=True)
                     self.path.rmdir()  # only if empty: files the user put there meanwhile stay
+                else:  # a folder that was there: it stays madl's (its record), so a rerun needs no --force
+                    self.complete()
                 self.done = True
                 return
             _write_marker(self.path, f"{self.command} stopped: {reason}")
