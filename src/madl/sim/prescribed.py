@@ -207,7 +207,7 @@ def _splines(motion: PrescribedMotion, model: Model):
         return actuated, 0.0
     base_sp = CubicSpline(t, motion.base_path, axis=1)
     tf = np.linspace(t[0], t[-1], 20 * t.size)
-    (X, Y, phi), (Xd, Yd, phid) = base_sp(tf), base_sp(tf, 1)
+    (_, _, phi), (Xd, Yd, phid) = base_sp(tf), base_sp(tf, 1)
     slip = float(np.max(np.abs(-Xd * np.sin(phi) + Yd * np.cos(phi) - d * phid)))
     speed = float(np.max(np.hypot(Xd, Yd) + abs(d * phid).max()))
     if slip > 1e-6 + 1e-3 * speed:
@@ -218,7 +218,7 @@ def _splines(motion: PrescribedMotion, model: Model):
         )
 
     def wheel_rates(tt, order):
-        (x_, y_, ph), (xd, yd, phd) = base_sp(tt), base_sp(tt, 1)
+        (_, _, ph), (xd, yd, phd) = base_sp(tt), base_sp(tt, 1)
         c, s = np.cos(ph), np.sin(ph)
         if order == 1:
             fwd = xd * c + yd * s
