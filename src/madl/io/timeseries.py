@@ -16,10 +16,16 @@ import numpy as np
 from madl.errors import InputError
 from madl.io.files import read_text_file, shorten
 
-__all__ = ["write_timeseries", "read_timeseries", "read_table", "TABLE_MAX_BYTES"]
+__all__ = ["write_timeseries", "read_timeseries", "read_table", "column_names", "TABLE_MAX_BYTES"]
 
 TABLE_MAX_BYTES = 64 << 20  # 64 MiB: a million rows of five columns
 MAX_COLUMNS = 1000  # a table has t and one column per actuator or coordinate
+
+
+def column_names(names: list[str], limit: int = 8) -> str:
+    """Column names for a message: each cut to 40 characters, at most ``limit`` of them and a count."""
+    shown = ", ".join(shorten(name, 40) for name in names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]]) -> Path:

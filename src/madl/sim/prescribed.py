@@ -32,7 +32,7 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
 from madl.errors import InputError
-from madl.io.timeseries import read_table
+from madl.io.timeseries import column_names, read_table
 from madl.model.model import Model
 from madl.sim.simulate import GrowthBound, Integrator, SimulationStatus
 
@@ -98,8 +98,8 @@ class PrescribedMotion:
             raise InputError(
                 f"{path}: columns must be t, {', '.join(joints)}"
                 + ("" if lay.fixed_base else " and theta_r, theta_l or X_F, Y_F, phi")
-                + (f"; missing {', '.join(missing)}" if missing else "")
-                + (f"; unknown {', '.join(unknown)}" if unknown else "")
+                + (f"; missing {column_names(missing)}" if missing else "")
+                + (f"; unknown {column_names(unknown)}" if unknown else "")
             )
         wheels = base = None
         if not lay.fixed_base:

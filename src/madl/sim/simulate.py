@@ -32,7 +32,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from madl.errors import InputError
-from madl.io.timeseries import read_table
+from madl.io.timeseries import column_names, read_table
 from madl.model.model import Model
 
 __all__ = ["Integrator", "SimulationStatus", "SimulationResult", "TorqueTable", "GrowthBound", "MAX_RATE_RAD_S",
@@ -185,8 +185,8 @@ class TorqueTable:
         if missing or extra:
             raise InputError(
                 f"{path}: columns must be {', '.join(wanted)}"
-                + (f"; missing {', '.join(missing)}" if missing else "")
-                + (f"; unknown {', '.join(extra)}" if extra else "")
+                + (f"; missing {column_names(missing)}" if missing else "")
+                + (f"; unknown {column_names(extra)}" if extra else "")
             )
         if col["t"].size < 2:
             raise InputError(f"{path}: need at least two rows of data")
