@@ -2,7 +2,7 @@
 
 The default run takes a fast subset (393 cases: the FAST counts below, the
 special paths and the subprocess cases; under a minute on 2 cores); the full
-corpus (the FULL counts, 3400 cases; about ten minutes) is marked slow::
+corpus (the FULL counts, 3400 cases; well over ten minutes) is marked slow::
 
     python -m pytest -q -m slow tests/fuzz
 
