@@ -6,19 +6,34 @@ The few names most users need::
     model = build_model(load_config("paper-case1"))
     traj = solve(build_spec(model, impose_bounds=False))          # the indirect method by default
     study = find_madl(build_spec(model))                           # the touch MADL
+
+They are imported on first use, so that ``import madl.cli.guard`` (the command
+line's entry point, which installs the Ctrl-C handler) loads nothing heavy.
 """
 
-from madl.config.load import load_config, parse_config
-from madl.config.schema import LinkModel, RobotConfig
-from madl.errors import ConfigError, ConvergenceError, InputError, MadlError
-from madl.model.model import Model, build_model
-from madl.sim.prescribed import PrescribedMotion, simulate_prescribed
-from madl.sim.simulate import Integrator, TorqueTable, simulate
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-# optimal control and payloads, imported on first use (they pull in the solvers)
-_LAZY = {
+_NAMES = {
+    "load_config": "madl.config.load",
+    "parse_config": "madl.config.load",
+    "LinkModel": "madl.config.schema",
+    "RobotConfig": "madl.config.schema",
+    "MadlError": "madl.errors",
+    "ConfigError": "madl.errors",
+    "InputError": "madl.errors",
+    "ConvergenceError": "madl.errors",
+    "Model": "madl.model.model",
+    "build_model": "madl.model.model",
+    "simulate": "madl.sim.simulate",
+    "simulate_prescribed": "madl.sim.prescribed",
+    "PrescribedMotion": "madl.sim.prescribed",
+    "TorqueTable": "madl.sim.simulate",
+    "Integrator": "madl.sim.simulate",
+    # optimal control and payloads
     "build_spec": "madl.ocp.problem",
     "OcpSpec": "madl.ocp.problem",
     "solve": "madl.ocp.solve",
@@ -36,32 +51,17 @@ _LAZY = {
     "max_feasible_payload": "madl.payload.feasible",
 }
 
+__all__ = ["__version__", *_NAMES]
+
 
 def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'madl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'madl' has no attribute {name!r}")
 
-__all__ = [
-    "__version__",
-    "load_config",
-    "parse_config",
-    "LinkModel",
-    "RobotConfig",
-    "MadlError",
-    "ConfigError",
-    "InputError",
-    "ConvergenceError",
-    "Model",
-    "build_model",
-    "simulate",
-    "simulate_prescribed",
-    "PrescribedMotion",
-    "TorqueTable",
-    "Integrator",
-    *_LAZY,
-]
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_NAMES))
