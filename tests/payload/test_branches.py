@@ -1,7 +1,7 @@
 """Following one extremal in the payload: a fold located and passed, and the touch search continued on
 another extremal to a bound (issue 16).
 
-The problem: one linear flexible link (EI = 60 N·m², one mode, 1 m, 3 kg) on a fixed pedestal, rest to
+The problem: one linear flexible link (EI = 60 N·m², one clamped-free mode, 1 m, 3 kg) on a fixed pedestal, rest to
 rest through 1 rad in 1 s, stall torque 20 N·m, slope 1 N·m·s. Measured with natural continuation (the
 ordinary solver, each payload warm-started from the last): the smooth branch converges up to 1.367 kg
 with steps down to 1/128 kg and fails beyond, while the direct solver from the straight line finds another
