@@ -104,3 +104,12 @@ def test_without_other_extremals_the_search_reports_the_branch_end():
     assert "turns back at 1.37" in res.message
     summary = res.summary()
     assert summary["branch_ends"][0]["kind"] == "fold"
+
+
+def test_a_corrector_that_runs_away_is_a_failed_step_not_an_error(near_the_fold):
+    """Measured on paper case 1 (linear, clamped-free): a diverging corrector reached m = −698 kg, where the
+    payload check raised. A step whose corrector leaves its neighbourhood now fails, and the step shrinks."""
+    spec, traj = near_the_fold
+    point, end, branch = probe(spec.with_payload(1.25), OPTIONS, traj, 50.0, first_step_kg=20.0, max_steps=3)
+    assert point is None and end is not None
+    assert all(0.0 <= p.m < 1.25 + 4 * 20.0 for p in branch.points)

@@ -301,6 +301,10 @@ class PayloadBranch:
                 cost = float(delta @ delta)
             prev_cost = cost
             z, m = z - delta[:-1], m - float(delta[-1])
+            if not (np.isfinite(m) and m >= 0.0 and abs(m - last.m) <= 4.0 * abs(ds) + 1e-9):
+                # the corrector left the step's neighbourhood (measured: a diverging corrector reached −698 kg)
+                self.stats["time_s"] += time.perf_counter() - start
+                return None, f"the corrector left the step's neighbourhood (m = {m:.4g} kg)"
             col, bcr = self._defects(z, m)
             if col <= tol and bcr <= 1e-8:
                 tau_z, tau_m = self._tangent(z, m, (last.tau_z, last.tau_m))
