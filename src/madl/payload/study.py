@@ -2,15 +2,19 @@
 
 It chooses the search for the criterion, the feasible NLP's seed
 (:func:`feasible_seed`, the one place that choice is made), and optionally a
-scan of the largest torque ratio over a grid of payloads first. The command
+scan of the largest torque ratio over a grid of payloads first, or for the
+feasible criterion ``starts`` > 1 starts of its NLP
+(:mod:`madl.payload.multistart`; solved here one after the other, or on a
+cluster by :func:`madl.sweeps.run_starts`). The command
 line only parses, calls this, prints and writes the folder
 (:func:`madl.io.folders.write_payload_folder`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -23,7 +27,10 @@ from madl.payload.feasible import max_feasible_payload
 from madl.payload.result import Attempt, Criterion, PayloadResult, SearchMethod
 from madl.payload.search import default_max_jump, search_bisection, search_two_stage, touch_evaluator
 
-__all__ = ["PayloadStudy", "find_madl", "feasible_seed", "TOUCH_NOTE"]
+if TYPE_CHECKING:
+    from madl.payload.multistart import MultiStart
+
+__all__ = ["PayloadStudy", "find_madl", "feasible_seed", "study_of_starts", "TOUCH_NOTE"]
 
 TOUCH_NOTE = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without the bounds, "
               "is what must stay inside them")
@@ -38,6 +45,7 @@ class PayloadStudy:
     scan: list[Attempt] = field(default_factory=list)
     seed: Trajectory | None = field(default=None, repr=False)
     seed_note: str | None = None
+    starts: "MultiStart | None" = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
@@ -56,6 +64,8 @@ class PayloadStudy:
                         "min_clearance_m": None if clear is None else clear["min_clearance_m"], "clearance": clear})
         if res.criterion is Criterion.FEASIBLE:
             out["nlp_seed"] = self.seed_note
+            if self.starts is not None:
+                out["multi_start"] = self.starts.summary()
         else:
             out["note"] = TOUCH_NOTE
         if self.scan:
@@ -93,6 +103,20 @@ def feasible_seed(spec: OcpSpec, compile: bool = True, known: list[Attempt] | tu
     return None, f"straight line (the unbounded {method.value} solve at {m:g} kg did not converge: {traj.status.value})"
 
 
+def study_of_starts(spec: OcpSpec, starts: "MultiStart") -> PayloadStudy:
+    """The study of a multi-start: the best start's result (the first start's failure when none succeeded)."""
+    pick = starts.best or starts.outcomes[0]
+    res = pick.result
+    n, found = len(starts.outcomes), ", ".join(
+        f"{m.payload_kg:.4g} kg (start{'s' if len(m.starts) > 1 else ''} {', '.join(map(str, m.starts))})"
+        for m in starts.maxima)
+    note = (f"best of {n} starts: start {pick.start.index} ({pick.start.describe()}); "
+            f"{len(starts.maxima)} distinct maxima" + (f": {found}" if found else ""))
+    res = dataclasses.replace(res, message=f"{res.message}; {note}")
+    return PayloadStudy(spec, res, seed=None, seed_note=f"{pick.seed_note} (start {pick.start.index} of {n})",
+                        starts=starts)
+
+
 def find_madl(
     spec: OcpSpec,
     criterion: Criterion = Criterion.TOUCH,
@@ -108,6 +132,7 @@ def find_madl(
     scan_max: float = 10.0,
     compile: bool = True,
     intervals: int | None = None,
+    starts: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> PayloadStudy:
     """The maximum allowable dynamic load of ``spec``'s task.
@@ -126,6 +151,11 @@ def find_madl(
     scan, scan_max
         Touch: first solve ``scan`` payloads evenly from m_min to scan_max
         [kg] (0: no scan), for a plot of the largest torque ratio.
+    starts
+        Feasible: solve the NLP from this many starts
+        (:func:`~madl.payload.multistart.feasible_starts`, one after the
+        other) and keep the best replayed maximum; the study's ``starts``
+        lists every distinct maximum. 1: the single seed of :func:`feasible_seed`.
     """
     from madl.ocp.solve import options_for
 
@@ -141,6 +171,21 @@ def find_madl(
         say(f"{criterion.value}: {n} solves; last {attempt.payload_kg:.4g} kg, torque ratio "
             f"{attempt.max_torque_ratio:.3f}" + ("" if attempt.converged else f" ({attempt.status.value})"))
 
+    if starts != 1 or criterion is Criterion.FEASIBLE:
+        from madl.payload.multistart import MAX_STARTS
+
+        if not isinstance(starts, int) or isinstance(starts, bool) or not 1 <= starts <= MAX_STARTS:
+            raise InputError(f"starts = {starts!r}: must be a whole number in 1..{MAX_STARTS}")
+        if starts > 1 and criterion is not Criterion.FEASIBLE:
+            raise InputError(f"starts = {starts}: only the feasible criterion has several starts (touch is a search)")
+    if criterion is Criterion.FEASIBLE and starts > 1:
+        from madl.payload.multistart import combine_starts, feasible_starts, solve_start
+
+        outcomes = []
+        for start in feasible_starts(float(spec.payload[0]), starts):
+            say(f"feasible: start {start.index + 1} of {starts} ({start.describe()})")
+            outcomes.append(solve_start(spec, start, compile=compile, m_max=m_max))
+        return study_of_starts(spec, combine_starts(outcomes))
     if criterion is Criterion.FEASIBLE:
         say("feasible: seeding from the unbounded optimum at the configured payload")
         seed, note = feasible_seed(spec, compile)
