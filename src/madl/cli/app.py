@@ -25,6 +25,7 @@ from madl.cli.common import (AvoidChoice, CompileOption, FigureFormatOption, Jso
                              TouchSearch, apply_avoid, err, fail, figure_formats, folder_config, load_model, out,
                              parse_link_models, say, say_error, trajectory_table, with_modes)
 from madl.cli.studies import STUDIES, compare_table, print_obstacle_study, print_vibration_study
+from madl.cli.sweep import check_starts, is_sweep_folder, payload_starts, show_sweep, starts_table, sweep_command
 from madl.config.load import list_examples, load_config
 from madl.errors import MadlError
 from madl.io.jsonio import dumps
@@ -348,6 +349,10 @@ def payload(
                                                 help="obstacles: potential, constraint or none (default: the config's)"),
     scan: bool = typer.Option(False, "--scan", help="first solve 8 payloads up to --scan-max and plot the largest torque ratio"),
     scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
+    starts: int = typer.Option(1, "--starts", help="feasible: solve the NLP from this many starts in parallel (Dask) "
+                                                  "and report the best and every distinct maximum"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="--starts: local cluster worker processes (default: one per core, at most --starts)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="--starts: an existing Dask scheduler, e.g. tcp://host:8786"),
     compile_: CompileOption = True,
     out_dir: Optional[Path] = typer.Option(None, "--out", help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     figure_format: FigureFormatOption = "png",
@@ -368,13 +373,18 @@ def payload(
     from madl.payload.study import find_madl
 
     formats = figure_formats(figure_format)
+    check_starts(starts, [criterion])
     try:
-        _, model = load_model(config, link_model, modes)
+        cfg, model = load_model(config, link_model, modes)
         spec = apply_avoid(build_spec(model, impose_bounds=False), avoid)
-        with err.status("MADL …") as status:
-            study = find_madl(spec, criterion, search=SearchMethod(search.value), method=method, m_min=m_min,
-                              step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
-                              scan_max=scan_max, compile=compile_, progress=lambda text: status.update(text + " …"))
+        if starts > 1:
+            study = payload_starts(cfg, model.link_model, avoid, starts, workers, scheduler, m_max, compile_)
+        else:
+            with err.status("MADL …") as status:
+                study = find_madl(spec, criterion, search=SearchMethod(search.value), method=method, m_min=m_min,
+                                  step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
+                                  scan_max=scan_max, compile=compile_,
+                                  progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:
             summary["files"] = write_payload_folder(out_dir, study, formats)
@@ -390,6 +400,8 @@ def payload(
             value = summary.get(key)
             table.add_row(key, f"{value:.4g}" if isinstance(value, float) else Text(str(value)))
         out.print(table)
+        if study.starts is not None:
+            out.print(starts_table(study.starts))
         say(summary["message"])
     if not study.success:
         say_error(study.result.message)
@@ -445,7 +457,7 @@ def show(
     figure_format: FigureFormatOption = "png",
     as_json: bool = typer.Option(False, "--json", help="print the saved summary as one JSON object"),
 ) -> None:
-    """Re-print a saved trajectory's summary and regenerate its figures, without solving anything.
+    """Re-print a saved trajectory's summary (or a sweep folder's table) and regenerate its figures, without solving anything.
 
     Example: madl show results/paper-case1/touch-rigid
     """
@@ -454,6 +466,9 @@ def show(
     from madl.model.model import build_model
 
     formats = figure_formats(figure_format)
+    if is_sweep_folder(folder):
+        show_sweep(folder, as_json, figures, formats)
+        return
     try:
         record = read_summary(folder)
         traj = load_trajectory(folder)
@@ -598,6 +613,9 @@ def run(
         say_error("at least one study failed (see the table)" if study == "paper-case1" else
                   "; ".join(f"{r['link_model']}: {r.get('message') or r.get('message_with')}" for r in failed))
         raise typer.Exit(code=1)
+
+
+app.command("sweep")(sweep_command)
 
 
 def main() -> None:

@@ -77,14 +77,17 @@ def madl_heatmap_figure(rows, path_x: str, path_y: str, title: str = ""):
     grid = np.full((len(ys), len(xs)), np.nan)
     fig, ax = _subplots(figsize=(1.2 * len(xs) + 3, 0.7 * len(ys) + 2.5))
     for r in rows:
+        if r.success and r.madl_kg is not None:
+            grid[ys.index(r.params[path_y]), xs.index(r.params[path_x])] = r.madl_kg
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+    mid = np.nanmean(grid) if np.isfinite(grid).any() else 0.0
+    for r in rows:
         i, j = ys.index(r.params[path_y]), xs.index(r.params[path_x])
         if r.success and r.madl_kg is not None:
-            grid[i, j] = r.madl_kg
-            text = f"{r.madl_kg:.3g}\n{r.binding_actuator or ''}"
+            text, color = f"{r.madl_kg:.3g}\n{r.binding_actuator or ''}", "w" if r.madl_kg < mid else "k"
         else:
-            text = "failed" if r.state == "failed" else "—"
-        ax.text(j, i, text, ha="center", va="center", fontsize=7, color="k")
-    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+            text, color = ("failed" if r.state == "failed" else "—"), "red"
+        ax.text(j, i, text, ha="center", va="center", fontsize=7, color=color)
     fig.colorbar(im, ax=ax, label="MADL [kg]")
     ax.set_xticks(range(len(xs)), [f"{v:.4g}" if isinstance(v, float) else str(v) for v in xs], rotation=45)
     ax.set_yticks(range(len(ys)), [f"{v:.4g}" if isinstance(v, float) else str(v) for v in ys])
