@@ -4,6 +4,9 @@ The few names most users need::
 
     from madl import load_config, build_model, simulate
     model = build_model(load_config("paper-case1"))
+
+and ``madl.sweep(config, {"task.tf": "1.5:3:7"}, out="results/tf")`` for a design
+study (docs/sweeps.md).
 """
 
 from madl.config.load import load_config, parse_config
@@ -12,6 +15,7 @@ from madl.errors import ConfigError, ConvergenceError, InputError, MadlError
 from madl.model.model import Model, build_model
 from madl.sim.prescribed import PrescribedMotion, simulate_prescribed
 from madl.sim.simulate import Integrator, TorqueTable, simulate
+from madl.sweeps.api import sweep
 
 __version__ = "0.1.0"
 
@@ -32,4 +36,5 @@ __all__ = [
     "PrescribedMotion",
     "TorqueTable",
     "Integrator",
+    "sweep",
 ]

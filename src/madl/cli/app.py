@@ -538,6 +538,7 @@ def run(
     accuracy: float = typer.Option(0.1, "--accuracy", help="cases 1 and 3: accuracy e of the touch MADL [kg] (the paper's e = 0.1)"),
     after: float = typer.Option(0.5, "--after", help="case 2: length of the free response after tf for the residual vibration [s]"),
     sweep: bool = typer.Option(True, "--sweep/--no-sweep", help="case 3: also the rigid MADL over eta, rho0 and both base readings"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="flexibility, payload-time: local Dask worker processes (default: one per core)"),
     compile_: CompileOption = True,
     out_dir: Optional[Path] = typer.Option(None, "--out", help="result folder (default results/NAME)"),
     figure_format: FigureFormatOption = "png",
@@ -560,6 +561,10 @@ def run(
     a sweep of the rigid MADL over the potential's eta and rho0 and the two
     readings of the base (centre point, footprint).
 
+    flexibility, payload-time: sweeps of case 1 (madl sweep, resumable):
+    the MADL against the links' EI (log-spaced, 50..5000 N·m²) or against tf
+    (1.2..4 s), touch for every link model, feasible for --feasible.
+
     Example: madl run paper-case1 --modes 1 --out results/paper-case1
     """
     from madl.cli.studies import DEFAULT_LINK_MODELS
@@ -572,6 +577,11 @@ def run(
     if not np.isfinite(after) or after <= 0:
         raise typer.BadParameter(f"{after} s: must be > 0", param_hint="--after")
     feas = list(models) if feasible == "all" else [] if feasible == "none" else parse_link_models(feasible, "--feasible")
+    if study in ("flexibility", "payload-time"):
+        from madl.cli.sweep import run_sweep_study
+
+        run_sweep_study(study, models, feas, modes, accuracy, compile_, workers, out_dir, formats, as_json)
+        return
     try:
         cfg = with_modes(load_config(study), modes)
         with err.status(f"{study} …") as status:

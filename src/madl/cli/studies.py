@@ -13,9 +13,12 @@ STUDIES = {
     "paper-case1": "case study 1 (section 4.1): minimum effort, MADL for rigid, linear and nonlinear links",
     "paper-case2": "case study 2 (section 4.2): minimum vibration against minimum effort, linear and nonlinear links",
     "paper-case3": "case study 3 (section 4.3): MADL with and without the obstacle, and its dependence on eta and rho0",
+    "flexibility": "case 1 sweep: touch and feasible MADL against the links' EI, 50..5000 N·m² log-spaced (8 points)",
+    "payload-time": "case 1 sweep: touch and feasible MADL against the manoeuvre time tf, 1.2..4 s (8 points)",
 }
 DEFAULT_LINK_MODELS = {"paper-case1": "rigid,linear,nonlinear", "paper-case2": "linear,nonlinear",
-                       "paper-case3": "rigid,linear,nonlinear"}
+                       "paper-case3": "rigid,linear,nonlinear", "flexibility": "rigid,linear,nonlinear",
+                       "payload-time": "rigid,linear,nonlinear"}
 
 
 def _fmt(v, spec=".4g"):

@@ -311,3 +311,31 @@ def starts_table(multi) -> Table:
                       _fmt(s["mesh_intervals"], "d"), _fmt(s["payload_kg"]), binding, s["status"],
                       f"{s['time_s']:.1f}")
     return table
+
+
+def run_sweep_study(study: str, models, feasible, modes, accuracy: float, compile_: bool, workers, out_dir: Path,
+                    formats, as_json: bool) -> None:
+    """``madl run flexibility|payload-time``: the bundled sweep, as ``madl sweep`` runs it."""
+    from madl.studies.sweeps import plan_study
+    from madl.sweeps.api import make_engine
+    from madl.sweeps.runner import run_sweep
+
+    try:
+        definition, tasks = plan_study(study, models, feasible, modes=modes, accuracy=accuracy, compile=compile_)
+        with _Bar() as bar:
+            result = run_sweep(definition, tasks, out_dir, engine_factory=make_engine(None, workers), progress=bar,
+                               formats=formats)
+    except MadlError as exc:
+        fail(exc)
+    summary = result.summary()
+    if as_json:
+        print(dumps(summary))
+    else:
+        out.print(sweep_table(summary["rows"], definition.param_paths, f"{study}: {definition.config_name}"))
+        say(f"{summary['done']} done, {summary['failed']} failed of {summary['points']} points; written to {out_dir}/")
+    if result.interrupted:
+        say_error("interrupted: the finished points are stored; rerun the same command to solve the rest")
+        raise typer.Exit(code=130)
+    if result.failed:
+        say_error(f"{result.failed} point(s) failed (see the table)")
+        raise typer.Exit(code=1)

@@ -118,7 +118,7 @@ def dask_engine(scheduler: str | None = None, workers: int | None = None,
         return DaskEngine(client)
     n = workers or os.cpu_count() or 1
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR)
         client = Client(cluster)
     except (OSError, TimeoutError, RuntimeError) as exc:
