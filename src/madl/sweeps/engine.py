@@ -7,6 +7,13 @@ drives. Without a scheduler address, :func:`dask_engine` starts a
 single-threaded and hold the GIL in places) and shuts it down on close; with
 one, it connects to the running cluster and fails within ``connect_timeout_s``
 if nothing answers.
+
+Each local worker is one process with one thread and ``MADL_THREADS=1``
+(unless set): the compiled functions' own threads would otherwise compete
+with the other workers for the cores (measured on 2 cores, rigid case 1: a
+serial loop of 12 touch searches takes 9.2 s with two threads per
+evaluation and 6.5 s with one). Dask's statistical profiler is off on the
+local workers (it samples every worker's stack every 10 ms).
 """
 
 from __future__ import annotations
@@ -116,10 +123,15 @@ def dask_engine(scheduler: str | None = None, workers: int | None = None,
             raise SchedulerError(f"--scheduler {scheduler}: no Dask scheduler answered within "
                                  f"{connect_timeout_s:g} s ({text})") from None
         return DaskEngine(client)
+    import dask
+
     n = workers or os.cpu_count() or 1
+    env = {"MADL_THREADS": os.environ.get("MADL_THREADS", "1")}
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        with dask.config.set({"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "500ms",
+                              "distributed.admin.system-monitor.interval": "2s"}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                   silence_logs=logging.ERROR, env=env)
         client = Client(cluster)
     except (OSError, TimeoutError, RuntimeError) as exc:
         raise SchedulerError(f"could not start a local Dask cluster of {n} workers ({exc})") from None

@@ -128,7 +128,8 @@ def parse_values(text: str, where: str = "") -> tuple:
             values = np.geomspace(a, b, n)
         else:
             values = np.linspace(a, b, n)
-        return tuple(float(v) for v in values)
+        # 12 significant digits: 1.2:4:8 gives 3.2, not linspace's 3.1999999999999997 (the ends stay exact)
+        return tuple(float(f"{v:.12g}") for v in values)
     items = [s.strip() for s in t.split(",")]
     if any(not s for s in items):
         raise ConfigError(f"--vary {where}: an empty value in the comma list")
