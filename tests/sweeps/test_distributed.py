@@ -39,6 +39,14 @@ def test_two_workers_give_exactly_the_serial_numbers(tmp_path):
             assert ta[column].tobytes() == tb[column].tobytes(), column
         assert (b.folder / "trajectory.csv").is_file() and (b.folder / "summary.json").is_file()
     assert dist.figures == ("madl.png",) and (tmp_path / "dask" / "sweep.csv").is_file()
+    # madl show DIR on a sweep folder: the table from the store, nothing solved
+    from typer.testing import CliRunner
+
+    from madl.cli.app import app
+
+    shown = CliRunner().invoke(app, ["show", str(tmp_path / "dask"), "--no-figures"])
+    assert shown.exit_code == 0, shown.output
+    assert "3 done, 0 failed, 0 pending of 3 points" in shown.stdout and "tau_r" in shown.stdout
     # a rerun solves nothing (and starts no cluster)
     again = madl.sweep("paper-case1", VARY, out=tmp_path / "dask", workers=2, figures=False)
     assert again.solved == 0 and again.skipped == 3 and again.engine.startswith("none")

@@ -15,8 +15,9 @@ def test_values_lists_and_ranges():
     assert parse_values("1.5:3.0:7") == pytest.approx((1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0), rel=0, abs=1e-15)
     log = parse_values("log:50:5000:8")
     assert len(log) == 8 and log[0] == pytest.approx(50, rel=1e-15) and log[-1] == pytest.approx(5000, rel=1e-15)
-    # log-spaced: constant ratio (to round-off)
-    np.testing.assert_allclose(np.diff(np.log(log)), np.log(100) / 7, rtol=1e-12, atol=0)
+    # log-spaced: a constant ratio, to the 12 significant digits the values are rounded to (5e-13 relative each)
+    np.testing.assert_allclose(np.diff(np.log(log)), np.log(100) / 7, rtol=1e-10, atol=0)
+    assert parse_values("1.2:4.0:8")[5] == 3.2  # rounded: not linspace's 3.1999999999999997
     assert parse_values("true,false") == (True, False)
 
 
