@@ -200,6 +200,10 @@ def sweep_command(
         say_error(f"interrupted: {result.solved} point(s) solved in this run are stored; rerun the same command to "
                   "solve the rest")
         raise typer.Exit(code=130)
+    if result.lost:
+        say_error(f"{result.lost} job(s) lost with their worker (not recorded as failed); rerun the same command to "
+                  "solve them")
+        raise typer.Exit(code=1)
     if result.failed:
         say_error(f"{result.failed} point(s) failed (see the table and {out_dir}/sweep.csv; --retry-failed solves "
                   "them again)")

@@ -57,6 +57,9 @@ class SerialEngine:
     def cancel(self, handles) -> None:
         pass
 
+    def lost(self, exc: BaseException) -> bool:
+        return False
+
     def close(self) -> None:
         pass
 
@@ -86,6 +89,17 @@ class DaskEngine:
             else:
                 yield fut, fut.result(), None
             fut.release()
+
+    def lost(self, exc: BaseException) -> bool:
+        """The job did not fail: its worker died or the job was cancelled (e.g. Ctrl-C reached the workers too)."""
+        import asyncio
+        import concurrent.futures
+
+        from distributed.comm.core import CommClosedError
+        from distributed.scheduler import KilledWorker
+
+        return isinstance(exc, (KilledWorker, CommClosedError, asyncio.CancelledError,
+                                concurrent.futures.CancelledError, KeyboardInterrupt))
 
     def cancel(self, handles) -> None:
         pending = [f for f in handles if not f.done()]

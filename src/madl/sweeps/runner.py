@@ -122,6 +122,7 @@ class SweepResult:
     wall_time_s: float
     engine: str
     figures: tuple[str, ...] = field(default=())
+    lost: int = 0  # jobs whose worker died (or that were cancelled): not recorded, solved by the next run
 
     @property
     def success(self) -> bool:
@@ -135,7 +136,8 @@ class SweepResult:
         return jsonable({"out_dir": self.out, "sweep": self.definition.summary(), "points": len(self.rows),
                          "done": sum(r.success for r in self.rows), "failed": self.failed,
                          "pending": sum(r.state == "pending" for r in self.rows), "solved_now": self.solved,
-                         "skipped": self.skipped, "adopted": self.adopted, "interrupted": self.interrupted,
+                         "skipped": self.skipped, "adopted": self.adopted, "lost": self.lost,
+                         "interrupted": self.interrupted,
                          "wall_time_s": self.wall_time_s, "engine": self.engine, "figures": list(self.figures),
                          "rows": [r.summary() for r in self.rows]})
 
@@ -257,7 +259,7 @@ def run_sweep(definition: SweepDefinition, tasks: list[PointTask], out: str | Pa
                 state.failed += not row.done
         state.queued = len(todo)
         skipped = len(tasks) - len(todo)
-        solved, interrupted, engine_text = 0, False, "none (nothing to solve)"
+        solved, lost, interrupted, engine_text = 0, 0, False, "none (nothing to solve)"
         if progress:
             progress(state)
         if todo:
@@ -279,6 +281,10 @@ def run_sweep(definition: SweepDefinition, tasks: list[PointTask], out: str | Pa
                 for h, value, exc in engine.results(list(handles)):
                     t, start = handles[h]
                     jobs_left -= 1
+                    if exc is not None and engine.lost(exc):  # not the point's failure: left for the next run
+                        lost += 1
+                        partial.pop(t.key, None)
+                        continue
                     if start is not None:
                         if exc is not None:
                             value = _failed_start(start, exc)
@@ -323,7 +329,7 @@ def run_sweep(definition: SweepDefinition, tasks: list[PointTask], out: str | Pa
         names = tuple(n for stem, fig in sweep_figures(definition, rows).items()
                       for n in write_figure(fig, out, stem, formats))
     result = SweepResult(out, definition, tuple(rows), solved, skipped, adopted, interrupted,
-                         time.perf_counter() - t0, engine_text, names)
+                         time.perf_counter() - t0, engine_text, names, lost)
     write_json(out / SWEEP_JSON, {**result.summary(), "points": _point_list(tasks)})
     return result
 
