@@ -13,7 +13,6 @@ import sys
 import time
 from pathlib import Path
 
-
 import madl
 from madl.io.timeseries import read_table
 from madl.sweeps.store import SweepStore
