@@ -2,7 +2,9 @@
 
 * one varied parameter (or several zipped): the MADL against the first
   parameter, one line per link model and criterion, each point marked by its
-  binding actuator; failed points as red crosses on the axis;
+  binding actuator; a payload that is only a lower bound (a solve failed
+  above it) as a hollow triangle off the line; other failed points as red
+  crosses on the axis;
 * two varied parameters (a grid): one heat map per link model and criterion,
   each cell labelled with the MADL and the binding actuator.
 
@@ -47,13 +49,21 @@ def madl_curve_figure(rows, path: str, title: str = ""):
             for r in sel:
                 ax.plot(pos(r.params[path]), r.madl_kg, marker.get(r.binding_actuator, "o"), color=colors[case],
                         ms=6, mfc="white" if r.status == "m_max" else colors[case])
-        bad = [r for r in rows if _case_label(r) == case and r.state == "failed"]
+        else:
+            ax.plot([], [], "-", color=colors[case], label=f"{case} (no MADL found)")
+        low = [r for r in rows if _case_label(r) == case and r.status == "failed_solve" and r.madl_kg is not None]
+        if low:  # a solve failed above: the payload is only a lower bound of the MADL
+            ax.plot([pos(r.params[path]) for r in low], [r.madl_kg for r in low], "^", color=colors[case], mfc="none",
+                    ms=8, ls="none")
+        bad = [r for r in rows if _case_label(r) == case and r.state == "failed" and r not in low]
         if bad:
             ax.plot([pos(r.params[path]) for r in bad], [0.0] * len(bad), "x", color="red", ms=8,
                     transform=ax.get_xaxis_transform(), clip_on=False)
     for a in actuators:
         ax.plot([], [], marker[a], color="gray", ls="none", label=f"binding: {a}")
-    if any(r.state == "failed" for r in rows):
+    if any(r.status == "failed_solve" and r.madl_kg is not None for r in rows):
+        ax.plot([], [], "^", color="gray", mfc="none", ls="none", label="lower bound (a solve failed above)")
+    if any(r.state == "failed" and not (r.status == "failed_solve" and r.madl_kg is not None) for r in rows):
         ax.plot([], [], "x", color="red", ls="none", label="failed (see sweep.csv)")
     if numeric:
         vals = np.array([v for v in xs_all], dtype=float)
