@@ -7,6 +7,9 @@ The few names most users need::
     traj = solve(build_spec(model, impose_bounds=False))          # the indirect method by default
     study = find_madl(build_spec(model))                           # the touch MADL
 
+and ``madl.sweep(config, {"task.tf": "1.5:3:7"}, out="results/tf")`` for a design
+study (docs/sweeps.md).
+
 They are imported on first use, so that ``import madl.cli.guard`` (the command
 line's entry point, which installs the Ctrl-C handler) loads nothing heavy.
 """
@@ -49,6 +52,7 @@ _NAMES = {
     "search_two_stage": "madl.payload.search",
     "touch_evaluator": "madl.payload.search",
     "max_feasible_payload": "madl.payload.feasible",
+    "sweep": "madl.sweeps.api",
 }
 
 __all__ = ["__version__", *_NAMES]
