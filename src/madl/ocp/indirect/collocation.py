@@ -283,6 +283,15 @@ def solve_collocation(
                      lu=lu if status == 0 else None)
 
 
+def jacobian_cost_in_steps(n: int) -> float:
+    """What a fresh Newton matrix (Jacobian blocks and LU) costs, in chord steps, for ``n`` ODE components.
+
+    Measured wall-time ratios on paper case 1: 6 with one mode per link (n = 30) and 14 with two (n = 38);
+    the LU's banded fill grows as n³, so n³/4500 (6.0 and 12.2), at least 3.
+    """
+    return max(3.0, n**3 / 4500.0)
+
+
 def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=None):
     """Damped Newton with chord steps on one mesh; (status, message, iterations, y, p, parts, last LU)."""
     n, m = y.shape
@@ -305,6 +314,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
         return float(np.max(col)), bc_res
 
     r, parts = residual(y, p)
+    jacobian_steps = jacobian_cost_in_steps(n)
     status, message, it = 1, "maximum number of Newton iterations reached", 0
     lu = None
     recompute = True
@@ -334,8 +344,6 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
                 break
             stats["factorizations"] += 1
             stats["lu_s"] += time.perf_counter() - tl
-            t_jac = time.perf_counter() - tj
-            t_iter, it_jac = time.perf_counter(), it - 1
             fresh = True
             step_next = None
         step = lu.solve(r) if step_next is None else step_next
@@ -368,15 +376,15 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             break
         # chord steps while they are cheaper than a fresh Jacobian: with the measured contraction ρ of the last
         # step, the chord needs log(target/defect)/log ρ more steps; a Jacobian costs as much as
-        # t_jacobian/t_step of them (measured: 6 on one mode per link, 14 on two, where chords win)
-        t_step = (time.perf_counter() - t_iter) / max(1, it - it_jac)
+        # JACOBIAN_STEPS(n) of them. A model of the cost, not a timing, so that the iterates (and the answer)
+        # do not depend on the machine's load: results are bit-identical from run to run and worker to worker
         rho = np.sqrt(float(step_new @ step_new) / cost) if cost > 0 else 0.0
         col_now = converged(parts)[0]
         if rho <= 0.0 or col_now <= 1e-3 * tol:
             chords_needed = 0.0
         else:
             chords_needed = np.log(1e-3 * tol / col_now) / np.log(min(rho, 0.999))
-        recompute = alpha < 1.0 or rho > 0.9 or chords_needed * t_step > t_jac + 2 * t_step
+        recompute = alpha < 1.0 or rho > 0.9 or chords_needed > jacobian_steps + 2
         step_next = None if recompute else step_new
         fresh = False
     else:
