@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from madl.errors import InputError
+from madl.ocp.result import SolveStatus
 from madl.payload.result import Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod, SeedRoute
 
 __all__ = ["search_two_stage", "search_bisection", "touch_evaluator", "default_max_jump", "FLEXIBLE_MAX_JUMP_KG",
@@ -302,20 +303,31 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         if traj.success or not other_extremal:
             return Attempt.of(m, traj, SeedRoute.DEFAULT_AFTER_FAILURES, n_solves=n, solve_time_s=spent,
                               continued_from_kg=near.payload_kg, branch_end=end, model=model)
+        return other(m, near, spent, n, end)
+
+    def other(m: float, near: Attempt | None, spent: float, n: int, end) -> Attempt:
+        """The direct solver from the straight line, and (indirect) the indirect solver from its answer."""
         from madl.ocp.direct import DirectOptions
 
         first = run(m, None, DirectOptions(compile=getattr(options, "compile", True))) if indirect else run(m)
         spent, n = spent + first.solve_time_s, n + 1
         traj = first
-        if indirect and first.success:
+        # a direct answer that converged but misses the goal on replay (its mesh too coarse for the vibration)
+        # still seeds the indirect solve, which is replayed in its turn
+        if indirect and first.status in (SolveStatus.SUCCESS, SolveStatus.REPLAY_MISS):
             traj = run(m, first)
             spent, n = spent + traj.solve_time_s, n + 1
         return Attempt.of(m, traj, SeedRoute.OTHER_EXTREMAL, n_solves=n, solve_time_s=spent,
-                          continued_from_kg=near.payload_kg, branch_end=end, model=model)
+                          continued_from_kg=None if near is None else near.payload_kg, branch_end=end, model=model)
 
     def evaluate(m: float, near: Attempt | None) -> Attempt:
         if near is None:
-            return Attempt.of(m, run(m), SeedRoute.DEFAULT, model=model)
+            traj = run(m)
+            if traj.success or not other_extremal:
+                return Attempt.of(m, traj, SeedRoute.DEFAULT, model=model)
+            # soft links: the default seed (a coarse direct solve) can miss every extremal (measured: case 1
+            # at EI <= 186 N·m², one mode per link); the direct solver from the straight line may not
+            return other(m, None, traj.solve_time_s, 1, None)
         fold = beyond_a_fold(m, near)
         if fold is not None:  # this extremal does not exist at m: look for another one only
             return elsewhere(m, near, 0.0, 0, fold)
