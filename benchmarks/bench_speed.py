@@ -144,7 +144,8 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
         from madl.codegen import compiled_with_jacobian
         from madl.ocp.indirect.tpbvp import tpbvp_functions
 
-        tpbvp_functions(spec, compile=True)
+        tpbvp_functions(spec, bounded=False, compile=True)
+        tpbvp_functions(spec, bounded=True, compile=True)
         compiled_with_jacobian(spec.model.functions.f)
         out["madl_s"] = time.perf_counter() - start
         del solve, IndirectOptions

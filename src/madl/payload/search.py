@@ -226,6 +226,9 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
 
 
+OTHER_EXTREMAL_ITERATIONS = 150
+
+
 def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int = 20,
                     arclength: bool = True, other_extremal: bool = True) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
@@ -309,7 +312,11 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         """The direct solver from the straight line, and (indirect) the indirect solver from its answer."""
         from madl.ocp.direct import DirectOptions
 
-        first = run(m, None, DirectOptions(compile=getattr(options, "compile", True))) if indirect else run(m)
+        # at most OTHER_EXTREMAL_ITERATIONS IPOPT iterations: from the straight line the NLP either converges in
+        # tens (48 on case 1, one mode per link, EI = 96.5 N·m²) or wanders (measured: over 20 minutes at 3 kg,
+        # linear clamped-free links), and the search must go on
+        opts = DirectOptions(compile=getattr(options, "compile", True), max_iter=OTHER_EXTREMAL_ITERATIONS)
+        first = run(m, None, opts) if indirect else run(m)
         spent, n = spent + first.solve_time_s, n + 1
         traj = first
         # a direct answer that converged but misses the goal on replay (its mesh too coarse for the vibration)
