@@ -99,24 +99,36 @@ def main() -> None:
     serial_s = time.perf_counter() - t0
     root = Path(tempfile.mkdtemp(prefix="bench_sweep."))
     try:
+        # the same runner with the serial engine: the same store, folders and bookkeeping per point, so the
+        # comparison with one Dask worker measures the distributed path alone
+        from madl.sweeps import run_sweep
+        from madl.sweeps.engine import SerialEngine
+
+        t1 = time.perf_counter()
+        run_sweep(definition, tasks, root / "serial-engine", engine_factory=SerialEngine, figures=False)
+        serial_engine_s = time.perf_counter() - t1
         one = _distributed(definition, tasks, 1, root)
         two = _distributed(definition, tasks, 2, root)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     same = ([o.summary.get("payload_max_kg") for o in serial] == one["madl_kg"] == two["madl_kg"])
     speedup = one["wall_s"] / two["wall_s"]
-    overhead = one["wall_s"] / serial_s - 1.0
-    report = {"points": len(tasks), "cores": os.cpu_count(), "machine": platform.node(), "serial_s": serial_s,
+    overhead = one["wall_s"] / serial_engine_s - 1.0
+    bare = one["wall_s"] / serial_s - 1.0
+    report = {"points": len(tasks), "cores": os.cpu_count(), "machine": platform.node(), "serial_s": serial_s, "serial_engine_s": serial_engine_s,
+              "overhead_1_worker_vs_bare_loop": bare,
               "one_worker": one, "two_workers": two, "speedup_2_over_1": speedup, "overhead_1_worker": overhead,
               "same_numbers": same, "targets": {"speedup_2_over_1": ">= 1.7", "overhead_1_worker": "<= 0.10"}}
     print(f"rigid case-1 touch sweep, {len(tasks)} points (tf 1.9..2.2 s), {os.cpu_count()} cores")
     print(f"{'path':<22}{'wall [s]':>10}{'per point [s]':>15}{'start-up [s]':>14}")
-    print(f"{'serial loop':<22}{serial_s:>10.2f}{serial_s / len(tasks):>15.3f}{'—':>14}")
+    print(f"{'bare loop (run_job)':<22}{serial_s:>10.2f}{serial_s / len(tasks):>15.3f}{'—':>14}")
+    print(f"{'serial engine':<22}{serial_engine_s:>10.2f}{serial_engine_s / len(tasks):>15.3f}{'—':>14}")
     for r in (one, two):
         print(f"{'Dask, %d worker(s)' % r['workers']:<22}{r['wall_s']:>10.2f}{r['wall_s'] / len(tasks):>15.3f}"
               f"{r['startup_s']:>14.2f}")
     print(f"speed-up 2 workers / 1 worker: {speedup:.2f} (target >= 1.7)")
-    print(f"overhead of the distributed path (1 worker vs serial loop): {100 * overhead:+.1f} % (target <= 10 %)")
+    print(f"overhead of the distributed path (1 worker vs the serial engine): {100 * overhead:+.1f} % (target <= 10 %)")
+    print(f"(1 worker vs the bare loop without store or folders: {100 * bare:+.1f} %)")
     print(f"same MADLs on every path: {same}")
     args.json_out.write_text(json.dumps(report, indent=2, default=str) + "\n", encoding="utf-8")
     print(f"written {args.json_out}")

@@ -189,7 +189,8 @@ class PayloadResult:
             "binding_time_s": None if best is None else best.binding_time_s,
             "max_torque_ratio": None if best is None else best.max_torque_ratio,
             "extremal": None if best is None or best.extremal is None else best.extremal.summary(),
-            "branch_ends": [a.branch_end.summary() for a in self.attempts if a.branch_end is not None],
+            "branch_ends": [end.summary() for end in dict.fromkeys(  # each located end once, in order
+                a.branch_end for a in self.attempts if a.branch_end is not None)],
             "extremals_met": sorted({a.extremal.kind.value for a in self.attempts if a.extremal is not None}),
             "failed_at_kg": self.failed_at_kg,
             "max_jump_kg": self.max_jump_kg,
