@@ -90,6 +90,9 @@ def test_the_touch_search_passes_the_fold_and_ends_on_a_bound():
     ends = [a.branch_end for a in res.attempts if a.branch_end is not None]
     assert ends and ends[0].kind is BranchEndKind.FOLD and 1.367 < ends[0].payload_kg < 1.38
     assert any(a.route is SeedRoute.OTHER_EXTREMAL and a.converged for a in res.attempts)
+    # the MADL of the extremal it started on, beside: below its fold
+    assert 1.0 <= res.start_extremal_payload_max_kg < ends[0].payload_kg
+    assert res.summary()["start_extremal_payload_max_kg"] == res.start_extremal_payload_max_kg
     # the MADL trajectory replays to the goal (every reported solution is replayed)
     assert res.trajectory.status is SolveStatus.SUCCESS and res.trajectory.replay.h <= spec.epsilon
 

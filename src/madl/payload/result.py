@@ -176,6 +176,22 @@ class PayloadResult:
         allowed = [a for a in self.attempts if a.allowed]
         return max(allowed, key=lambda a: a.payload_kg) if allowed else None
 
+    @property
+    def start_extremal_payload_max_kg(self) -> float | None:
+        """The largest allowed payload on the extremal the search started on, when that one ended at a fold.
+
+        Beyond the fold that extremal does not exist, so there the search's MADL (``payload_max_kg``) is
+        that of another extremal; this is the one of the first, reported beside it (None: no fold).
+        """
+        folds = [a.branch_end for a in self.attempts if a.branch_end is not None and a.branch_end.kind.value == "fold"]
+        if not folds:
+            return None
+        first = min(folds, key=lambda end: end.payload_kg)
+        others = (SeedRoute.OTHER_EXTREMAL, SeedRoute.DEFAULT_AFTER_FAILURES)
+        on_start = [a.payload_kg for a in self.attempts
+                    if a.allowed and a.route not in others and a.payload_kg <= first.payload_kg]
+        return max(on_start) if on_start else None
+
     def summary(self) -> dict:
         best = self.best
         return jsonable({
@@ -191,6 +207,7 @@ class PayloadResult:
             "extremal": None if best is None or best.extremal is None else best.extremal.summary(),
             "branch_ends": [end.summary() for end in dict.fromkeys(  # each located end once, in order
                 a.branch_end for a in self.attempts if a.branch_end is not None)],
+            "start_extremal_payload_max_kg": self.start_extremal_payload_max_kg,
             "extremals_met": sorted({a.extremal.kind.value for a in self.attempts if a.extremal is not None}),
             "failed_at_kg": self.failed_at_kg,
             "max_jump_kg": self.max_jump_kg,
