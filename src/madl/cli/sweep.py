@@ -143,7 +143,7 @@ def sweep_command(
     from madl.config.schema import LinkModel
     from madl.payload.result import SearchMethod
     from madl.sweeps.api import make_engine
-    from madl.sweeps.engine import SchedulerError, dask_engine
+    from madl.sweeps.engine import dask_engine
     from madl.sweeps.jobs import Case, SweepSettings
     from madl.sweeps.runner import plan_sweep, run_sweep
     from madl.sweeps.vary import parse_vary
@@ -184,9 +184,7 @@ def sweep_command(
         with _Bar() as bar:
             result = run_sweep(definition, tasks, out_dir, engine_factory=factory, retry_failed=retry_failed,
                                progress=bar, formats=formats, figures=figures)
-    except SchedulerError as exc:
-        fail(exc)
-    except MadlError as exc:
+    except MadlError as exc:  # SchedulerError among them
         fail(exc)
     summary = result.summary()
     if as_json:

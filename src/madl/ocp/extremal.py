@@ -21,8 +21,7 @@ default seed's extremal, docs/optimal-control.md: "smooth", peak tip deflection 
 one mode per link and 3.6 with two; the extremal with about 7 cm tip deflection there carries some 50
 times the strain energy. The numbers are always reported beside the label.
 
-K = ∂²V/∂δ² at δ = 0 (central differences of the model's potential energy; exact for the quadratic strain
-energy of the linear model). A comparison is made on at most ``SAMPLES`` evenly spaced points.
+K = ∂²V/∂δ² at δ = 0, by automatic differentiation of the model's potential energy. A comparison is made on at most ``SAMPLES`` evenly spaced points.
 """
 
 from __future__ import annotations
@@ -68,27 +67,20 @@ class FlexuralEnergy:
 
 
 def _stiffness(model, x: np.ndarray, payload) -> np.ndarray:
-    """K = ∂²V/∂δ² at δ = 0 and the configuration of ``x`` (central differences)."""
+    """K = ∂²V/∂δ² at δ = 0 and the configuration of ``x``, by AD of the model's potential energy."""
+    import casadi as ca
+
     lay = model.layout
-    nf, q0 = lay.n_flex, lay.q_flex.start
-    base = np.array(x, dtype=float)
-    base[lay.q_flex] = 0.0
-    h = 1e-4
-    K = np.zeros((nf, nf))
-
-    def V(*shifts):
-        y = base.copy()
-        for i, d in shifts:
-            y[q0 + i] += d
-        return float(model.energy(y, payload)[1])
-
-    v0 = V()
-    for i in range(nf):
-        K[i, i] = (V((i, h)) - 2 * v0 + V((i, -h))) / h**2
-        for j in range(i):
-            K[i, j] = K[j, i] = (V((i, h), (j, h)) - V((i, h), (j, -h)) - V((i, -h), (j, h))
-                                 + V((i, -h), (j, -h))) / (4 * h**2)
-    return K
+    key = ("strain_hessian",)
+    if key not in model._maps:  # built once per model, in the model's own cache
+        xs = ca.SX.sym("x", lay.nx)
+        ps = ca.SX.sym("p", model.parameter_layout.n_p)
+        delta = xs[lay.q_flex]
+        V = model.functions.energy(xs, ps)[1]
+        model._maps[key] = ca.Function("strain_hessian", [xs, ps], [ca.hessian(V, delta)[0]])
+    undeflected = np.array(x, dtype=float)
+    undeflected[lay.q_flex] = 0.0
+    return np.array(model._maps[key](undeflected, model.parameters(payload)))
 
 
 def flexural_energy(model, t: np.ndarray, x: np.ndarray, u: np.ndarray, payload: np.ndarray) -> FlexuralEnergy:

@@ -403,11 +403,10 @@ def _fold_payload(points: list[BranchPoint]) -> float:
         return points[i].m
     s = np.array([p.arclength for p in pts])
     m = np.array([p.m for p in pts])
-    a, b, _ = np.polyfit(s - s[1], m, 2)
+    a, b, c = np.polyfit(s - s[1], m, 2)
     if a >= 0:
         return float(m.max())
-    s_star = -b / (2 * a)
-    return float(max(m.max(), np.polyval([a, b, _], s_star)))
+    return float(max(m.max(), c - b * b / (4 * a)))  # m at the vertex s* = −b/2a
 
 
 def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_steps: int = 60,
@@ -427,8 +426,7 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
     except RuntimeError as exc:
         return None, BranchEnd(BranchEndKind.STALLED, float(spec.payload[0]), float("nan"), float("nan"),
                                float("nan"), 0, time.perf_counter() - started, str(exc)), None
-    direction = 1.0  # the start's tangent points to heavier payloads (PayloadBranch orients it so)
-    first = branch.points[0]
+    first = branch.points[0]  # its tangent points to heavier payloads (PayloadBranch orients it so)
     if target_kg <= first.m:
         raise ValueError(f"probe: target {target_kg} kg must be heavier than the start's {first.m} kg")
     sigma0 = branch.sigma_min(first)
@@ -443,13 +441,13 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
             if ds < min_step:
                 break
             continue
-        if direction * (point.m - target_kg) >= 0 and direction * point.tau_m > 0:
+        if point.m >= target_kg and point.tau_m > 0:
             landed = branch.land(target_kg)
             if landed is not None:
                 return landed, None, branch
             why = f"the branch passes {target_kg:.4g} kg but Newton does not land on it"
             break
-        if direction * point.tau_m < 0:  # the payload turned back: a fold
+        if point.tau_m < 0:  # the payload turned back: a fold
             m_fold = _fold_payload(branch.points)
             near = min(branch.points, key=lambda p: abs(p.m - m_fold))
             sig = branch.sigma_min(near)
