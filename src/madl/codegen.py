@@ -35,6 +35,9 @@ __all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled
 
 FLAGS = ("-O1", "-fPIC", "-shared")
 THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
+# a batch of points is split between threads when one thread would take longer than this (measured, paper case 1:
+# the 1-mode TPBVP right-hand side, 5 ms a batch, is slower on two threads; the 2-mode one, 58 ms, 1.5x faster)
+PARALLEL_BATCH_S = 0.01
 
 
 class CompileStats:
@@ -206,6 +209,13 @@ class NativeFunction:
         self._in_shapes = [fn.size_in(i) for i in range(fn.n_in())]
         self._out_shapes = [fn.size_out(i) for i in range(fn.n_out())]
         self._keep = []
+        self._scratches: list = []
+        self._point_s: float | None = None  # seconds per point of one thread, measured
+        self._columns = getattr(self._lib, f"{self.name}_columns")
+        self._columns.restype = ctypes.c_int
+        ll = ctypes.c_longlong
+        self._columns.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ll, ll, ll, ll,
+                                  ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if len(inputs) != len(self._in_shapes):
@@ -227,9 +237,10 @@ class NativeFunction:
         """Evaluate at M points given as columns; 1-D inputs are shared by all points.
 
         Returns one array per output, shape (rows·cols of that output, M), each
-        column the output at one point in column-major order. No CasADi DM is
-        built, so large batches (thousands of 38×38 Jacobians) cost only the
-        compiled evaluation plus a few microseconds per point.
+        column the output at one point in column-major order. The loop over the
+        points runs in C (``<name>_columns``, :func:`_columns_source`), so a point
+        costs only its compiled evaluation; large SX functions split the points
+        between ``THREADS`` threads (ctypes releases the GIL during each call).
         """
         arrays = [np.asfortranarray(a, dtype=float) for a in inputs]
         m = max((a.shape[1] for a in arrays if a.ndim == 2), default=1)
@@ -238,47 +249,77 @@ class NativeFunction:
             if (a.ndim == 2 and a.shape != (rows, m)) or (a.ndim == 1 and a.size != rows):
                 raise MadlError(f"{self.name}: input {i} has shape {a.shape}, expected ({rows}, {m}) or ({rows},)")
         outs = [np.zeros((shape[0] * shape[1], m), order="F") for shape in self._out_shapes]
-        in_base = [a.ctypes.data for a in arrays]
-        in_step = [a.shape[0] * 8 if a.ndim == 2 else 0 for a in arrays]
-        out_base = [o.ctypes.data for o in outs]
-        out_step = [o.shape[0] * 8 for o in outs]
         n_in, n_out = len(arrays), len(outs)
-        fn = self._fn
-        errors: list[int] = []
+        in_base = (ctypes.c_void_p * n_in)(*[a.ctypes.data for a in arrays])
+        out_base = (ctypes.c_void_p * n_out)(*[o.ctypes.data for o in outs])
+        in_step = (ctypes.c_longlong * n_in)(*[a.shape[0] if a.ndim == 2 else 0 for a in arrays])
+        out_step = (ctypes.c_longlong * n_out)(*[o.shape[0] for o in outs])
+        loop = self._columns
 
-        def run(k0: int, k1: int, own: bool) -> None:
-            if own:  # a thread needs its own argument pointers and work arrays
-                arg = (ctypes.c_void_p * len(self._arg))()
-                res = (ctypes.c_void_p * len(self._res))()
-                iw_arr, w_arr = np.zeros_like(self._iw), np.zeros_like(self._w)
-            else:
-                arg, res, iw_arr, w_arr = self._arg, self._res, self._iw, self._w
-            iw = iw_arr.ctypes.data_as(ctypes.c_void_p)
-            w = w_arr.ctypes.data_as(ctypes.c_void_p)
-            for k in range(k0, k1):
-                for i in range(n_in):
-                    arg[i] = in_base[i] + k * in_step[i]
-                for j in range(n_out):
-                    res[j] = out_base[j] + k * out_step[j]
-                if fn(arg, res, iw, w, 0) != 0:
-                    errors.append(k)
-                    return
+        def run(k0: int, k1: int, scratch) -> int:
+            arg, res, iw, w = scratch
+            return loop(in_base, in_step, out_base, out_step, n_in, n_out, k0, k1, arg, res,
+                        iw.ctypes.data_as(ctypes.c_void_p), w.ctypes.data_as(ctypes.c_void_p))
 
-        threads = min(THREADS, max(1, m // 64)) if self._heavy else 1
+        # threads pay off when the batch takes much longer than handing it to the pool (~0.1 ms): decided
+        # from the seconds per point measured on this function's earlier batches
+        threads = 1
+        if self._heavy and self._point_s is not None and m * self._point_s > PARALLEL_BATCH_S:
+            threads = min(THREADS, max(1, m // 64))
+        started = time.perf_counter()
         if threads == 1:
-            run(0, m, False)
-        else:  # ctypes releases the GIL during each call, so the points are evaluated in parallel
-            import threading
-
+            failed = [run(0, m, self._scratch(0))]
+        else:
             bounds = np.linspace(0, m, threads + 1).astype(int)
-            workers = [threading.Thread(target=run, args=(int(a), int(b), True)) for a, b in zip(bounds[:-1], bounds[1:])]
-            for th in workers:
-                th.start()
-            for th in workers:
-                th.join()
-        if errors:
-            raise MadlError(f"{self.name}: the compiled function returned an error at point {errors[0]}")
+            jobs = [_pool().submit(run, int(a), int(b), self._scratch(j))
+                    for j, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
+            failed = [job.result() for job in jobs]
+        if m >= 64:
+            self._point_s = (time.perf_counter() - started) * threads / m
+        bad = [k for k in failed if k]
+        if bad:
+            raise MadlError(f"{self.name}: the compiled function returned an error at point {bad[0] - 1}")
         return outs
+
+    def _scratch(self, j: int):
+        """Argument and result pointer arrays and work arrays of thread ``j`` (kept between calls)."""
+        while len(self._scratches) <= j:
+            self._scratches.append(((ctypes.c_void_p * len(self._arg))(), (ctypes.c_void_p * len(self._res))(),
+                                    np.zeros_like(self._iw), np.zeros_like(self._w)))
+        return self._scratches[j]
+
+
+_POOL = None
+
+
+def _pool():
+    """The threads of :meth:`NativeFunction.columns`, started once per process."""
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=THREADS, thread_name_prefix="madl-columns")
+    return _POOL
+
+
+def _columns_source(name: str) -> bytes:
+    """C of ``<name>_columns``: ``name`` at points k0..k1-1, argument i of point k at base_in[i] + k·in_step[i].
+
+    Returns 0, or k+1 for the first point k whose evaluation failed.
+    """
+    return f"""
+CASADI_SYMBOL_EXPORT int {name}_columns(const casadi_real** base_in, const long long* in_step,
+    casadi_real** base_out, const long long* out_step, long long n_in, long long n_out, long long k0, long long k1,
+    const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w) {{
+  long long i, k;
+  for (k = k0; k < k1; ++k) {{
+    for (i = 0; i < n_in; ++i) arg[i] = base_in[i] + k * in_step[i];
+    for (i = 0; i < n_out; ++i) res[i] = base_out[i] + k * out_step[i];
+    if ({name}(arg, res, iw, w, 0)) return (int)(k + 1);
+  }}
+  return 0;
+}}
+""".encode()
 
 
 def _dense_outputs(fn: ca.Function) -> ca.Function:
@@ -316,7 +357,7 @@ def native_many(fns: list[ca.Function], parallel: list[bool | None] | None = Non
     if all(k is not None and k[0] is fn for k, fn in zip(known, fns)):
         return [k[1] for k in known]
     dense = [_dense_outputs(fn) for fn in fns]
-    sources = [_source(d) for d in dense]
+    sources = [_source(d) + _columns_source(d.name()) for d in dense]
     memos = ["native:" + hashlib.sha256(src).hexdigest() for src in sources]
     todo = [k for k, memo in enumerate(memos) if memo not in _loaded]
     if todo:

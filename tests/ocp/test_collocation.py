@@ -77,3 +77,54 @@ def test_refinement_puts_nodes_where_the_residual_is_and_meets_the_tolerance():
     np.testing.assert_allclose(sol.y[0], exact, rtol=0, atol=1e-5)
     h = np.diff(sol.x)
     assert h[: 5].mean() < 0.2 * h[-5:].mean()  # refined where the layer is
+
+
+@pytest.mark.parametrize("m", [2, 3, 1500])
+def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
+    """The assembled banded Newton matrix against central differences of the residual vector.
+
+    A nonlinear 3-state ODE with parameters in its right end condition, on a non-uniform mesh of
+    one or two intervals and on more than one chunk of the threaded assembly.
+    """
+    from madl.ocp.indirect.collocation import _collocation, _newton_matrix, residual_vector
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(3, 3))
+
+    def fun(y):
+        return A @ y + np.vstack([np.sin(y[1]) * y[2], y[0] ** 2, np.cos(y[0] * y[1])])
+
+    def jac_t(y):  # (M, n, n), [k] = J_kᵀ
+        J = np.broadcast_to(A, (y.shape[1], 3, 3)).copy()
+        J[:, 0, 1] += np.cos(y[1]) * y[2]
+        J[:, 0, 2] += np.sin(y[1])
+        J[:, 1, 0] += 2 * y[0]
+        J[:, 2, 0] += -np.sin(y[0] * y[1]) * y[1]
+        J[:, 2, 1] += -np.sin(y[0] * y[1]) * y[0]
+        return np.ascontiguousarray(J.transpose(0, 2, 1))
+
+    def bc_a(ya):
+        return np.array([ya[0] - 0.1, ya[1] ** 2]), np.array([[1.0, 0, 0], [0, 2 * ya[1], 0]])
+
+    def bc_b(yb, p):
+        res = np.array([yb[2] - p[0] * yb[0], yb[1] + p[0] ** 2])
+        return (res, np.array([[-p[0], 0, 1.0], [0, 1.0, 0]]), np.array([[-yb[0]], [2 * p[0]]]))
+
+    t = 30.0 * np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, m - 2)]))  # h ~ 0.02: the h² terms count
+    y = rng.normal(scale=0.5, size=(3, m))
+    p = np.array([0.7])
+    _, _, ym, _ = _collocation(fun, t, y)
+    Ja, Jb, Jp = bc_a(y[:, 0])[1], *bc_b(y[:, -1], p)[1:]
+    J = _newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp).toarray()
+
+    z = np.concatenate([y.ravel(order="F"), p])
+    # the first and last nodes, the seam between the assembly's chunks (1024 intervals), the parameter
+    cols = np.unique(np.clip(np.concatenate([np.arange(0, 12), np.arange(3 * 1022, 3 * 1027),
+                                             np.arange(3 * m - 9, 3 * m + 1)]), 0, 3 * m))
+    eps = 1e-6
+    for j in cols:
+        dz = np.zeros_like(z)
+        dz[j] = eps
+        rp = residual_vector(fun, bc_a, bc_b, t, (z + dz)[:-1].reshape(3, m, order="F"), (z + dz)[-1:])
+        rm = residual_vector(fun, bc_a, bc_b, t, (z - dz)[:-1].reshape(3, m, order="F"), (z - dz)[-1:])
+        np.testing.assert_allclose(J[:, j], (rp - rm) / (2 * eps), atol=1e-7, rtol=1e-6)

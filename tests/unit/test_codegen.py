@@ -54,3 +54,22 @@ def test_without_a_compiler_it_runs_uncompiled_and_says_so_once(monkeypatch, cap
     assert err.count("running CasADi functions uncompiled") == 1
     out = codegen.native(fn)(np.ones(3), np.ones(2))
     np.testing.assert_allclose(out[0], np.array(fn(np.ones(3), np.ones(2))[0]))
+
+
+def test_columns_loop_in_c_on_threads_matches_casadi(tmp_path, monkeypatch):
+    """``NativeFunction.columns``: many points, one shared input, split over threads, equal to CasADi's map."""
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "THREADS", 2)
+    monkeypatch.setattr(codegen, "PARALLEL_BATCH_S", 0.0)  # split every batch after the first
+    fn = _fn("cg_columns")
+    nat = codegen.native(fn, parallel=True)
+    rng = np.random.default_rng(1)
+    m = 1001
+    X, y = rng.standard_normal((3, m)), rng.standard_normal(2)
+    ref_f, ref_j = (np.array(o) for o in fn.map(m)(X, np.tile(y[:, None], (1, m))))
+    for _ in range(2):  # the first batch runs on one thread and measures; the second is split
+        out_f, out_j = nat.columns(X, y)
+        np.testing.assert_allclose(out_f, ref_f, rtol=1e-14, atol=1e-14)
+        # CasADi's map puts the (3, 3) Jacobians side by side; columns gives each one column-major
+        np.testing.assert_allclose(out_j, ref_j.reshape(3, m, 3).transpose(2, 0, 1).reshape(9, m), rtol=1e-14, atol=1e-14)
+    assert nat._point_s is not None

@@ -108,16 +108,24 @@ class _Pattern:
         col_nnz = np.repeat(counts, n)
         if n_p:
             col_nnz = np.concatenate([col_nnz, np.full(n_p, n_b)])
-        self.indptr = np.concatenate([[0], np.cumsum(col_nnz)]).astype(np.int64)
+        self.indptr = np.zeros(col_nnz.size + 1, dtype=np.int64)
+        np.cumsum(col_nnz, out=self.indptr[1:])
+        # written in place, int32 throughout: the middle nodes' rows are 2·n²·m entries (26 M at two modes)
+        self.indices = np.empty(int(self.indptr[-1]), dtype=np.int32)
         first = np.tile(np.concatenate([np.arange(n_a), n_a + np.arange(n)]), n)
-        mid_rows = n_a + n * (np.arange(1, m - 1)[:, None] - 1) + np.arange(2 * n)[None, :]  # (m-2, 2n)
-        middle = np.repeat(mid_rows[:, None, :], n, axis=1).ravel()
+        k0 = first.size
+        self.indices[:k0] = first
+        k1 = k0 + (m - 2) * n * 2 * n
+        middle = self.indices[k0:k1].reshape(m - 2, n, 2 * n)
+        mid_rows = (n_a + n * (np.arange(1, m - 1, dtype=np.int32)[:, None] - 1)
+                    + np.arange(2 * n, dtype=np.int32)[None, :])  # (m-2, 2n)
+        middle[...] = mid_rows[:, None, :]
         last = np.tile(np.concatenate([n_a + n * (m - 2) + np.arange(n), n_a + n * (m - 1) + np.arange(n_b)]), n)
-        rows = [first, middle, last]
+        self.indices[k1 : k1 + last.size] = last
         if n_p:
-            rows.append(np.tile(n_a + n * (m - 1) + np.arange(n_b), n_p))
-        self.indices = np.concatenate(rows).astype(np.int32)
+            self.indices[k1 + last.size :] = np.tile(n_a + n * (m - 1) + np.arange(n_b), n_p)
         self.size = n * m + n_p
+        self.middle = (k0, k1)
 
 
 _PATTERNS: dict = {}
@@ -125,9 +133,14 @@ _PATTERNS: dict = {}
 
 def _pattern(*key) -> _Pattern:
     if key not in _PATTERNS:
-        _PATTERNS.clear()
+        while len(_PATTERNS) >= 2:  # a solve alternates between its coarse and fine meshes
+            _PATTERNS.pop(next(iter(_PATTERNS)))
         _PATTERNS[key] = _Pattern(*key)
     return _PATTERNS[key]
+
+
+# intervals per chunk of the threaded Newton-matrix assembly (a chunk's blocks stay in cache-friendly sizes)
+_CHUNK = 1024
 
 
 def _newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp) -> csc_matrix:
@@ -135,41 +148,66 @@ def _newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp) -> csc_matrix:
 
     ``jac_t`` returns the Jacobians *transposed*, (M, n, n) with [k] = J_kᵀ (C order): that is how the
     compiled evaluation lays them out, and each row of a transposed block is a column of the matrix,
-    which is what CSC stores, so no block is transposed or copied on the way.
+    which is what CSC stores, so no block is transposed or copied on the way. The blocks are computed
+    in chunks of intervals on the compiled functions' thread pool (NumPy releases the GIL in matmul and
+    the element-wise steps), each chunk writing its own part of the matrix's data.
     """
+    from madl.codegen import THREADS, _pool
+
     n, m = y.shape
-    h = np.diff(t)[:, None, None]
     FT = jac_t(y)  # (m, n, n)
     FmT = jac_t(ym)  # (m-1, n, n)
-    # dc_k/dy_k = −I − h/6·F_k − h/3·F_m − h²/12·F_m F_k ; dc_k/dy_{k+1} = I − h/6·F_{k+1} − h/3·F_m + h²/12·F_m F_{k+1}
-    # transposed: (F_m F_k)ᵀ = F_kᵀ F_mᵀ
-    common = FmT * (h / 3)
-    D0 = np.matmul(FT[:-1], FmT)
-    D0 *= -(h**2) / 12
-    D0 -= (h / 6) * FT[:-1]
-    D0 -= common
-    D1 = np.matmul(FT[1:], FmT)
-    D1 *= h**2 / 12
-    D1 -= (h / 6) * FT[1:]
-    D1 -= common
-    del common
-    idx = np.arange(n)
-    D0[:, idx, idx] -= 1.0
-    D1[:, idx, idx] += 1.0
     n_a, n_b, n_p = Ja.shape[0], Jb.shape[0], Jp.shape[1]
     pat = _pattern(n, m, n_a, n_b, n_p)
-    # node k's columns j: row j of D1[k-1]ᵀ (rows of c_{k-1}) then row j of D0[k]ᵀ (rows of c_k)
     data = np.empty(pat.indptr[-1])
-    first = np.concatenate([Ja.T, D0[0]], axis=1).ravel()
-    last = np.concatenate([D1[-1], Jb.T], axis=1).ravel()
-    k0, k1 = first.size, first.size + (m - 2) * n * 2 * n
-    data[:k0] = first
+    k0, k1 = pat.middle
     middle = data[k0:k1].reshape(m - 2, n, 2 * n)
-    middle[:, :, :n] = D1[:-1]
-    middle[:, :, n:] = D0[1:]
-    data[k1 : k1 + last.size] = last
+    first = data[:k0].reshape(n, n_a + n)
+    last = data[k1 : k1 + n * (n + n_b)].reshape(n, n + n_b)
+    first[:, :n_a] = Ja.T
+    last[:, n:] = Jb.T
     if n_p:
         data[k1 + last.size :] = Jp.T.ravel()
+    idx = np.arange(n)
+    hs = np.diff(t)[:, None, None]
+
+    def blocks(a: int, b: int) -> None:
+        """Intervals a..b-1: dc_i/dy_i (D0) into node i's columns, dc_i/dy_{i+1} (D1) into node i+1's.
+
+        dc/dy_i = −I − h/6·F_i − h/3·F_m − h²/12·F_m F_i ; dc/dy_{i+1} = I − h/6·F_{i+1} − h/3·F_m + h²/12·F_m F_{i+1};
+        transposed, (F_m F_i)ᵀ = F_iᵀ F_mᵀ.
+        """
+        h = hs[a:b]
+        Fm = FmT[a:b]
+        common = Fm * (h / 3)
+        D0 = np.matmul(FT[a:b], Fm)
+        D0 *= -(h**2) / 12
+        D0 -= (h / 6) * FT[a:b]
+        D0 -= common
+        D0[:, idx, idx] -= 1.0
+        D1 = np.matmul(FT[a + 1 : b + 1], Fm)
+        D1 *= h**2 / 12
+        D1 -= (h / 6) * FT[a + 1 : b + 1]
+        D1 -= common
+        D1[:, idx, idx] += 1.0
+        # node i's columns j: row j of D1[i-1]ᵀ (rows of c_{i-1}), then row j of D0[i]ᵀ (rows of c_i)
+        lo = 1 if a == 0 else a
+        if a == 0:
+            first[:, n_a:] = D0[0]
+        middle[lo - 1 : b - 1, :, n:] = D0[lo - a :]
+        hi = min(b, m - 2)
+        middle[a:hi, :, :n] = D1[: hi - a]
+        if b == m - 1:
+            last[:, :n] = D1[-1]
+
+    cuts = list(range(0, m - 1, _CHUNK)) + [m - 1]
+    spans = list(zip(cuts[:-1], cuts[1:]))
+    if THREADS > 1 and len(spans) > 1:
+        for job in [_pool().submit(blocks, a, b) for a, b in spans]:
+            job.result()
+    else:
+        for a, b in spans:
+            blocks(a, b)
     return csc_matrix((data, pat.indices, pat.indptr), shape=(pat.size, pat.size))
 
 
