@@ -116,3 +116,31 @@ def test_a_corrector_that_runs_away_is_a_failed_step_not_an_error(near_the_fold)
     point, end, branch = probe(spec.with_payload(1.25), OPTIONS, traj, 50.0, first_step_kg=20.0, max_steps=3)
     assert point is None and end is not None
     assert all(0.0 <= p.m < 1.25 + 4 * 20.0 for p in branch.points)
+
+
+def test_the_tangent_predictor_is_first_order_accurate():
+    """tangent_guess(m0 -> m0 + d) misses the converged solution at m0 + d by O(d²); the plain solution by O(d).
+
+    Independent of the predictor: the reference solutions are ordinary converged solves at each payload.
+    """
+    from madl.ocp.indirect.branch import tangent_guess
+
+    spec = _spec()
+    start = solve(spec.with_payload(0.5), OPTIONS)
+    err_plain, err_pred = [], []
+    for d in (0.08, 0.04):
+        guess = tangent_guess(spec.with_payload(0.5), OPTIONS, start, 0.5 + d)
+        true = solve(spec.with_payload(0.5 + d), OPTIONS, guess=start)
+        assert true.success
+        y_true = np.vstack([true.x, true.lam])
+        scale = np.maximum(1.0, np.max(np.abs(y_true), axis=1, keepdims=True))
+
+        def miss(traj):
+            y = np.vstack([np.interp(true.t, traj.t, row) for row in np.vstack([traj.x, traj.lam])])
+            return float(np.max(np.abs(y - y_true) / scale))
+
+        err_plain.append(miss(start))
+        err_pred.append(miss(guess))
+    assert err_pred[0] < 0.2 * err_plain[0] and err_pred[1] < 0.2 * err_plain[1]
+    assert 1.6 < err_plain[0] / err_plain[1] < 2.5  # first order
+    assert 3.0 < err_pred[0] / err_pred[1] < 5.5  # second order: the predictor's own error

@@ -230,11 +230,13 @@ OTHER_EXTREMAL_ITERATIONS = 150
 
 
 def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int = 20,
-                    arclength: bool = True, other_extremal: bool = True) -> Evaluator:
+                    arclength: bool = True, other_extremal: bool = True, predictor: bool = True) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
 
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
-    solver. Each solve is warm-started from the nearest converged payload.
+    solver. Each solve is warm-started from the nearest converged payload; with the indirect solver and
+    ``predictor``, from that solution moved along its branch's tangent to the new payload
+    (:func:`madl.ocp.indirect.branch.tangent_guess`; the plain solution when the tangent does not exist).
     When that fails, in this order:
 
     1. natural continuation from there with an adaptive step: halved after a failed step (down to
@@ -266,6 +268,25 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
 
     def run(m, guess=None, opts=None):
         return solve(base.with_payload(m), opts or options, guess=guess, raise_on_failure=False)
+
+    def warm(m, traj):
+        """A solve at m from the converged ``traj``, predicted along its tangent; (Trajectory, seconds, solves)."""
+        started = time.perf_counter()
+        guess = traj
+        if predictor and indirect and traj.method is Method.INDIRECT and abs(traj.payload_kg - m) > 1e-12:
+            from madl.ocp.indirect import IndirectOptions
+            from madl.ocp.indirect.branch import tangent_guess
+
+            try:
+                guess = tangent_guess(base.with_payload(traj.payload_kg), options or IndirectOptions(), traj, m)
+            except RuntimeError:  # at a fold, or the start not converged on its mesh: the plain warm start
+                guess = traj
+        out, solves = run(m, guess), 1
+        if not out.success and guess is not traj:
+            # the prediction can be worse than the plain solution where the branch curves strongly (measured,
+            # case 1, one mode per link: 0.5 -> 1.0 kg converges from the plain solution only)
+            out, solves = run(m, traj), 2
+        return out, time.perf_counter() - started, solves
 
     def follow(base_m, base_traj, m, step):
         """Pseudo-arclength from the converged (base_m, base_traj) to m: (Trajectory or None, BranchEnd or None)."""
@@ -338,17 +359,17 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         fold = beyond_a_fold(m, near)
         if fold is not None:  # this extremal does not exist at m: look for another one only
             return elsewhere(m, near, 0.0, 0, fold)
-        traj = run(m, near.trajectory)
-        spent, n = traj.solve_time_s, 1
+        traj, spent, n = warm(m, near.trajectory)
         if traj.success:
-            return Attempt.of(m, traj, SeedRoute.WARM, continued_from_kg=near.payload_kg, model=model)
+            return Attempt.of(m, traj, SeedRoute.WARM, n_solves=n, solve_time_s=spent, continued_from_kg=near.payload_kg,
+                              model=model)
         # continue in the payload from the converged neighbour, halving the step after each failure
         base_m, base_traj = near.payload_kg, near.trajectory
         step, streak = 0.5 * (m - base_m), 0
         while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:
             m_k = base_m + step
-            traj = run(m_k, base_traj)
-            spent, n = spent + traj.solve_time_s, n + 1
+            traj, took, k = warm(m_k, base_traj)
+            spent, n = spent + took, n + k
             if traj.success:
                 base_m, base_traj, streak = m_k, traj, streak + 1
                 if abs(m - base_m) <= 1e-12:

@@ -33,6 +33,7 @@ iteration with the factorisation) says how close a point is to a singular Newton
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import time
 from dataclasses import dataclass, field
@@ -45,7 +46,8 @@ from madl.ocp.indirect.collocation import (BvpResult, _collocation, _newton_matr
                                            residual_vector)
 from scipy.interpolate import CubicHermiteSpline
 
-__all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA"]
+__all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
+           "tangent_guess"]
 
 THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
 
@@ -463,3 +465,33 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
         f"the arclength continuation stalls at {last.m:.5g} kg ({why or 'step or time budget spent'}; smallest "
         f"singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of its value at {first.m:.4g} kg)"), branch
+
+
+def tangent_guess(spec, options, start, m_new: float):
+    """The converged indirect solution ``start`` (at ``spec``'s payload) moved to ``m_new`` along its branch's tangent.
+
+    The first-order predictor of natural continuation, y(m_new) ≈ y(m) + (m_new − m)·dy/dm with
+    J·dy/dm = −R_m (one Newton matrix, its LU and two residuals at the start). A warm start from the
+    plain solution has a zeroth-order error that grows with the step like the shift of the vibration's
+    phase at tf, which is why it fails beyond ~1/16 kg on case 1; the tangent carries that shift to
+    first order. Measured on paper case 1 (nonlinear links, one mode per link, from 5.5 kg): the plain
+    solution converges from 1/16 kg away (5 Newton iterations) and fails from 1/8, 1/4 and 1/2 kg; the
+    predicted one converges from all four (2, 3, 4 and 5 iterations).
+
+    Returns a Trajectory for ``guess=`` (its states and costates moved, everything else ``start``'s).
+    Raises RuntimeError when the start does not converge on its own mesh or its Newton matrix is singular
+    (at a fold, where dy/dm does not exist).
+    """
+    from scipy.interpolate import CubicSpline
+
+    branch = PayloadBranch(spec, options, start)
+    point = branch.points[0]
+    if not np.isfinite(point.tau_m) or abs(point.tau_m) < 1e-12:
+        raise RuntimeError(f"the branch is vertical at {point.m:.4g} kg (a fold): no tangent in the payload")
+    dy = branch._unpack(point.tau_z * ((m_new - point.m) / point.tau_m))[0]
+    if not np.all(np.isfinite(dy)):
+        raise RuntimeError("the tangent is not finite (singular Newton matrix)")
+    shift = CubicSpline(branch.t, dy, axis=1)(start.t)
+    nx = branch.nx
+    return dataclasses.replace(start, x=start.x + shift[:nx], lam=start.lam + shift[nx:],
+                               message=f"{start.message}; moved to {m_new:g} kg along the branch's tangent")
