@@ -43,6 +43,7 @@ PROBLEMS = {
     "solve-rigid": ("solve", "rigid", 0, None),
     "solve-1": ("solve", "nonlinear", 1, 1.5),
     "solve-2": ("solve", "nonlinear", 2, 10.0),
+    "solve-3": ("solve", "nonlinear", 3, None),  # mode convergence (issue 13, item 3); not in the default set
     "touch-1": ("touch", "nonlinear", 1, 30.0),
     "touch-2": ("touch", "nonlinear", 2, 180.0),
     "feasible-1": ("feasible", "nonlinear", 1, 120.0),

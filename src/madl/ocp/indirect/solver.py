@@ -98,7 +98,8 @@ class IndirectOptions:
     coarse_phase_per_interval
         ω_max·h of the first solve when no guess is given (None: solve on the final mesh at once).
     max_nodes
-        Limit of the mesh refinement; None: 600,000 unknowns (2·nx per node), and
+        Limit of the mesh refinement; None: 600,000 unknowns (2·nx per node) or 1.5 times the
+        mesh it starts from, whichever is larger, and
         for a solve started from a ``guess`` also at most ``NODE_GROWTH`` times
         the mesh it starts from (at least 1000).
     seed, seed_intervals
@@ -268,7 +269,9 @@ def _run_bvp(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, t, y, nu, s, opt
     def bc_a(ya):
         return ya[:nx] - x0, da
 
-    max_nodes = options.max_nodes or max(1000, 600_000 // n)
+    # at least 1.5 times the frequency-sized mesh: three modes per link need 18,088 nodes on case 1, more
+    # than 600,000 unknowns allow
+    max_nodes = options.max_nodes or max(1000, 600_000 // n, int(1.5 * t.size))
     if warm and options.max_nodes is None:
         max_nodes = min(max_nodes, max(1000, NODE_GROWTH * t.size))
     if options.engine is Engine.COLLOCATION:
