@@ -86,7 +86,8 @@ def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
     A nonlinear 3-state ODE with parameters in its right end condition, on a non-uniform mesh of
     one or two intervals and on more than one chunk of the threaded assembly.
     """
-    from madl.ocp.indirect.collocation import _collocation, _newton_matrix, residual_vector
+    from madl.ocp.indirect.collocation import _collocation, residual_vector
+    from madl.ocp.indirect.newton_matrix import newton_matrix
 
     rng = np.random.default_rng(3)
     A = rng.normal(size=(3, 3))
@@ -115,7 +116,7 @@ def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
     p = np.array([0.7])
     _, _, ym, _ = _collocation(fun, t, y)
     Ja, Jb, Jp = bc_a(y[:, 0])[1], *bc_b(y[:, -1], p)[1:]
-    J = _newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp).toarray()
+    J = newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp).toarray()
 
     z = np.concatenate([y.ravel(order="F"), p])
     # the first and last nodes, the seam between the assembly's chunks (1024 intervals), the parameter
@@ -136,7 +137,7 @@ def test_band_lu_solves_the_newton_system(m):
 
     J is the independently checked CSC assembly (test above); x is checked by J·x − b, not against another solver.
     """
-    from madl.ocp.indirect.collocation import BandLU, _newton_matrix
+    from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 
     rng = np.random.default_rng(5)
     n, n_a = 4, 3
@@ -150,7 +151,7 @@ def test_band_lu_solves_the_newton_system(m):
     y = rng.normal(size=(n, m))
     ym = rng.normal(size=(n, m - 1))
     Ja, Jb = rng.normal(size=(n_a, n)), rng.normal(size=(n - n_a, n))
-    J = _newton_matrix(jac_t, t, y, ym, Ja, Jb, np.zeros((n - n_a, 0)))
+    J = newton_matrix(jac_t, t, y, ym, Ja, Jb, np.zeros((n - n_a, 0)))
     lu = BandLU(jac_t, t, y, ym, Ja, Jb)
     b = rng.normal(size=n * m)
     x = lu.solve(b)

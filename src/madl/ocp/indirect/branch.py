@@ -42,8 +42,8 @@ import numpy as np
 from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
-from madl.ocp.indirect.collocation import (BvpResult, _collocation, _newton_matrix, collocation_residuals,
-                                           residual_vector)
+from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_residuals, residual_vector
+from madl.ocp.indirect.newton_matrix import newton_matrix
 from scipy.interpolate import CubicHermiteSpline
 
 __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
@@ -208,7 +208,7 @@ class PayloadBranch:
         Ja = bc_a(y[:, 0])[1]
         _, Jb, Jp = bc_b(y[:, -1], nu)
         self.stats["jacobians"] += 1
-        return _newton_matrix(jac_t, self.t, y, ym, Ja, Jb, Jp)
+        return newton_matrix(jac_t, self.t, y, ym, Ja, Jb, Jp)
 
     def _r_m(self, z, m, r0=None):
         dm = 1e-5 * max(1.0, abs(m))

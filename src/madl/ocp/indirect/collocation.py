@@ -38,8 +38,9 @@ from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
-from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
+
+from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 
 __all__ = ["BvpResult", "solve_collocation", "collocation_residuals", "residual_vector"]
 
@@ -95,188 +96,6 @@ def collocation_residuals(fun, t, y, f) -> np.ndarray:
     return worst
 
 
-class _Pattern:
-    """CSC structure of the Newton matrix for (n, m, n_a, n_b, n_p), built once per shape."""
-
-    def __init__(self, n: int, m: int, n_a: int, n_b: int, n_p: int):
-        self.key = (n, m, n_a, n_b, n_p)
-        # column j of node k holds the rows of c_{k-1} (via d/dy_{k}) then of c_k (via d/dy_k);
-        # node 0 has bc_a's rows first, node m-1 has bc_b's rows last.
-        counts = np.full(m, 2 * n)
-        counts[0] = n_a + n
-        counts[-1] = n + n_b
-        col_nnz = np.repeat(counts, n)
-        if n_p:
-            col_nnz = np.concatenate([col_nnz, np.full(n_p, n_b)])
-        self.indptr = np.zeros(col_nnz.size + 1, dtype=np.int64)
-        np.cumsum(col_nnz, out=self.indptr[1:])
-        # written in place, int32 throughout: the middle nodes' rows are 2·n²·m entries (26 M at two modes)
-        self.indices = np.empty(int(self.indptr[-1]), dtype=np.int32)
-        first = np.tile(np.concatenate([np.arange(n_a), n_a + np.arange(n)]), n)
-        k0 = first.size
-        self.indices[:k0] = first
-        k1 = k0 + (m - 2) * n * 2 * n
-        middle = self.indices[k0:k1].reshape(m - 2, n, 2 * n)
-        mid_rows = (n_a + n * (np.arange(1, m - 1, dtype=np.int32)[:, None] - 1)
-                    + np.arange(2 * n, dtype=np.int32)[None, :])  # (m-2, 2n)
-        middle[...] = mid_rows[:, None, :]
-        last = np.tile(np.concatenate([n_a + n * (m - 2) + np.arange(n), n_a + n * (m - 1) + np.arange(n_b)]), n)
-        self.indices[k1 : k1 + last.size] = last
-        if n_p:
-            self.indices[k1 + last.size :] = np.tile(n_a + n * (m - 1) + np.arange(n_b), n_p)
-        self.size = n * m + n_p
-        self.middle = (k0, k1)
-
-
-_PATTERNS: dict = {}
-
-
-def _pattern(*key) -> _Pattern:
-    if key not in _PATTERNS:
-        while len(_PATTERNS) >= 2:  # a solve alternates between its coarse and fine meshes
-            _PATTERNS.pop(next(iter(_PATTERNS)))
-        _PATTERNS[key] = _Pattern(*key)
-    return _PATTERNS[key]
-
-
-# intervals per chunk of the threaded Newton-matrix assembly (a chunk's blocks stay in cache-friendly sizes)
-_CHUNK = 1024
-
-
-def _blocks(jac_t, t, y, ym, write) -> None:
-    """The Hermite–Simpson Newton blocks, computed in chunks of intervals and handed to ``write(a, b, D0, D1)``.
-
-    D0[i] = (dc_i/dy_i)ᵀ and D1[i] = (dc_i/dy_{i+1})ᵀ for the intervals a..b-1, with
-
-        dc/dy_i = −I − h/6·F_i − h/3·F_m − h²/12·F_m F_i,  dc/dy_{i+1} = I − h/6·F_{i+1} − h/3·F_m + h²/12·F_m F_{i+1}
-
-    (transposed: (F_m F_i)ᵀ = F_iᵀ F_mᵀ). ``jac_t`` returns the Jacobians transposed, (M, n, n) with
-    [k] = J_kᵀ: that is how the compiled evaluation lays them out, and each row of a transposed block is a
-    column of the matrix. The chunks run on the compiled functions' thread pool (NumPy releases the GIL in
-    matmul and the element-wise steps); each writes its own part of the matrix.
-    """
-    from madl.codegen import THREADS, _pool
-
-    n, m = y.shape
-    FT = jac_t(y)  # (m, n, n)
-    FmT = jac_t(ym)  # (m-1, n, n)
-    idx = np.arange(n)
-    hs = np.diff(t)[:, None, None]
-
-    def chunk(a: int, b: int) -> None:
-        h = hs[a:b]
-        Fm = FmT[a:b]
-        common = Fm * (h / 3)
-        D0 = np.matmul(FT[a:b], Fm)
-        D0 *= -(h**2) / 12
-        D0 -= (h / 6) * FT[a:b]
-        D0 -= common
-        D0[:, idx, idx] -= 1.0
-        D1 = np.matmul(FT[a + 1 : b + 1], Fm)
-        D1 *= h**2 / 12
-        D1 -= (h / 6) * FT[a + 1 : b + 1]
-        D1 -= common
-        D1[:, idx, idx] += 1.0
-        write(a, b, D0, D1)
-
-    cuts = list(range(0, m - 1, _CHUNK)) + [m - 1]
-    spans = list(zip(cuts[:-1], cuts[1:]))
-    if THREADS > 1 and len(spans) > 1:
-        for job in [_pool().submit(chunk, a, b) for a, b in spans]:
-            job.result()
-    else:
-        for a, b in spans:
-            chunk(a, b)
-
-
-def _newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp) -> csc_matrix:
-    """The banded Newton matrix (rows: bc_a, c_0.., bc_b; columns: y_0.., p), written directly as CSC."""
-    n, m = y.shape
-    n_a, n_b, n_p = Ja.shape[0], Jb.shape[0], Jp.shape[1]
-    pat = _pattern(n, m, n_a, n_b, n_p)
-    data = np.empty(pat.indptr[-1])
-    k0, k1 = pat.middle
-    middle = data[k0:k1].reshape(m - 2, n, 2 * n)
-    first = data[:k0].reshape(n, n_a + n)
-    last = data[k1 : k1 + n * (n + n_b)].reshape(n, n + n_b)
-    first[:, :n_a] = Ja.T
-    last[:, n:] = Jb.T
-    if n_p:
-        data[k1 + last.size :] = Jp.T.ravel()
-
-    def write(a, b, D0, D1):
-        # node i's columns j: row j of D1[i-1]ᵀ (rows of c_{i-1}), then row j of D0[i]ᵀ (rows of c_i)
-        lo = 1 if a == 0 else a
-        if a == 0:
-            first[:, n_a:] = D0[0]
-        middle[lo - 1 : b - 1, :, n:] = D0[lo - a :]
-        hi = min(b, m - 2)
-        middle[a:hi, :, :n] = D1[: hi - a]
-        if b == m - 1:
-            last[:, :n] = D1[-1]
-
-    _blocks(jac_t, t, y, ym, write)
-    return csc_matrix((data, pat.indices, pat.indptr), shape=(pat.size, pat.size))
-
-
-class BandLU:
-    """LAPACK's banded LU (dgbtrf, partial pivoting) of the Newton matrix, for problems without unknown parameters.
-
-    Rows [bc_a; c_0 … c_{m−2}; bc_b] against columns [y_0 … y_{m−1}] form a band of kl = n_a + n − 1
-    sub- and ku = 2n − 1 − n_a super-diagonals. Stored as LAPACK's band (2·kl + ku + 1 rows, row
-    kl + ku + i − j holding A[i, j]), each block is one strided copy: the entries of node k's block lie at
-    offset + k·n·L + j·(L − 1) + i in the column-major band (L its rows). Measured against SuperLU on the
-    same matrices (NATURAL order, the 2-core machine): 0.47 s against 0.87 s for two modes per link
-    (347,358 unknowns), 0.07 s against 0.16 s for one; and SuperLU fails with "not enough memory" on the
-    three-mode matrix, whose band takes 1.4 GB.
-    """
-
-    def __init__(self, jac_t, t, y, ym, Ja, Jb):
-        from numpy.lib.stride_tricks import as_strided
-        from scipy.linalg import lapack
-
-        n, m = y.shape
-        n_a, n_b = Ja.shape[0], Jb.shape[0]
-        kl, ku = n_a + n - 1, 2 * n - 1 - n_a
-        L = 2 * kl + ku + 1
-        N = n * m
-        ab = np.zeros((L, N), order="F")
-        flat = ab.ravel(order="F")  # a view (Fortran-contiguous)
-        item = flat.itemsize
-
-        def view(offset, count, rows):
-            """(count, n, rows) view: [k, j, i] = A's entry (row i of the block, column j) of block k."""
-            return as_strided(flat[offset:], shape=(count, n, rows), strides=(n * L * item, (L - 1) * item, item),
-                              writeable=True)
-
-        base = kl + ku
-        view(base, 1, n_a)[0] = Ja.T
-        view(base + n_a + (m - 1) * n * L, 1, n_b)[0] = Jb.T
-        d0 = view(base + n_a, m - 1, n)
-        d1 = view(base + n_a - n + n * L, m - 1, n)
-
-        def write(a, b, D0, D1):
-            d0[a:b] = D0
-            d1[a:b] = D1
-
-        _blocks(jac_t, t, y, ym, write)
-        started = time.perf_counter()
-        self.lub, self.piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
-        self.factor_s = time.perf_counter() - started
-        if info > 0:
-            raise RuntimeError(f"singular Newton matrix (dgbtrf: U[{info - 1}, {info - 1}] = 0)")
-        if info < 0:
-            raise RuntimeError(f"dgbtrf: argument {-info} had an illegal value")
-        self.kl, self.ku, self.shape = kl, ku, (N, N)
-        self._dgbtrs = lapack.dgbtrs
-
-    def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-        x, info = self._dgbtrs(self.lub, self.kl, self.ku, rhs, self.piv, trans={"N": 0, "T": 1}[trans])
-        if info != 0:
-            raise RuntimeError(f"dgbtrs: argument {-info} had an illegal value")
-        return x
-
-
 def _refine(t: np.ndarray, residuals: np.ndarray, tol: float) -> np.ndarray:
     """The mesh with one node added in each interval whose residual exceeds tol, two above 100·tol."""
     new = [t[:1]]
@@ -312,7 +131,7 @@ def solve_collocation(
     ----------
     fun, jac_t
         (n, M) -> (n, M) and (n, M) -> (M, n, n): the ODE, and its Jacobian at M columns, *transposed*
-        ([k] = J(y_k)ᵀ; see :func:`_newton_matrix`).
+        ([k] = J(y_k)ᵀ; see :func:`madl.ocp.indirect.newton_matrix.newton_matrix`).
     bc_a
         y(0) -> (residual (n_a,), d/dy(0) (n_a, n)).
     bc_b
@@ -448,7 +267,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
                 stats["jacobian_s"] += time.perf_counter() - tj - lu.factor_s
                 stats["lu_s"] += lu.factor_s
             else:
-                J = _newton_matrix(jac, t, y, ym, Ja, Jb, Jp)
+                J = newton_matrix(jac, t, y, ym, Ja, Jb, Jp)
                 stats["jacobians"] += 1
                 stats["jacobian_s"] += time.perf_counter() - tj
                 tl = time.perf_counter()
