@@ -43,7 +43,7 @@ from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
 from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_residuals, residual_vector
-from madl.ocp.indirect.newton_matrix import newton_matrix
+from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 from scipy.interpolate import CubicHermiteSpline
 
 __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
@@ -215,11 +215,20 @@ class PayloadBranch:
         r0 = self._residual(z, m) if r0 is None else r0
         return (self._residual(z, m + dm) - r0) / dm
 
-    def _bordered_lu(self, J, r_m, row_z, row_m):
-        """A solver of [[J, r_m], [row_zᵀ, row_m]]·[x; ξ] = [r; g] by block elimination with J's LU."""
-        lu = splu(J, permc_spec="NATURAL", diag_pivot_thresh=1.0)
+    def _factorized(self, z, m):
+        """The LU of J at (z, m): LAPACK's band without tip multipliers (:class:`BandLU`), else SuperLU."""
         self.stats["factorizations"] += 1
-        return _Bordered(lu, r_m, row_z, row_m)
+        if self.k == 0:
+            fun, jac_t, bc_a, bc_b = self._funs(m)
+            y, nu = self._unpack(z)
+            _, _, ym, _ = _collocation(fun, self.t, y)
+            self.stats["jacobians"] += 1
+            return BandLU(jac_t, self.t, y, ym, bc_a(y[:, 0])[1], bc_b(y[:, -1], nu)[1])
+        return splu(self._jacobian(z, m), permc_spec="NATURAL", diag_pivot_thresh=1.0)
+
+    def _bordered_lu(self, z, m, r_m, row_z, row_m):
+        """A solver of [[J, r_m], [row_zᵀ, row_m]]·[x; ξ] = [r; g] at (z, m) by block elimination with J's LU."""
+        return _Bordered(self._factorized(z, m), r_m, row_z, row_m)
 
     def _tangent(self, z, m, previous):
         """The unit tangent at (z, m), oriented like ``previous`` (or towards heavier payloads at the start).
@@ -227,10 +236,8 @@ class PayloadBranch:
         Where J is regular the tangent is along (−J⁻¹R_m, 1); the factorisation and J⁻¹R_m are kept for the
         next corrector, bordered with the new tangent.
         """
-        J = self._jacobian(z, m)
         r_m = self._r_m(z, m)
-        lu = splu(J, permc_spec="NATURAL", diag_pivot_thresh=1.0)
-        self.stats["factorizations"] += 1
+        lu = self._factorized(z, m)
         x2 = lu.solve(r_m)
         tau_z, tau_m = -x2, 1.0
         norm = np.sqrt(float(np.sum(self.weights * tau_z**2)) + tau_m**2)
@@ -250,8 +257,7 @@ class PayloadBranch:
             if col <= tol and bcr <= 1e-8:
                 return z, True, its
             if lu is None or its % 3 == 0:
-                lu = splu(self._jacobian(z, m), permc_spec="NATURAL", diag_pivot_thresh=1.0)
-                self.stats["factorizations"] += 1
+                lu = self._factorized(z, m)
             step = lu.solve(self._residual(z, m))
             if not np.all(np.isfinite(step)):
                 return z, False, its
@@ -298,7 +304,7 @@ class PayloadBranch:
             cost = float(delta @ delta)
             if prev_cost is not None and cost > 0.5 * prev_cost and its > 2:
                 # slow: a fresh bordered matrix at the current iterate
-                lu = self._bordered_lu(self._jacobian(z, m), self._r_m(z, m, r), row, last.tau_m)
+                lu = self._bordered_lu(z, m, self._r_m(z, m, r), row, last.tau_m)
                 delta = lu.solve(np.concatenate([r, [g]]))
                 cost = float(delta @ delta)
             prev_cost = cost
