@@ -302,6 +302,15 @@ def _pool():
     return _POOL
 
 
+def _forget_pool() -> None:
+    """In a forked child the parent's pool threads do not exist: start a new pool there when one is needed."""
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
 def _columns_source(name: str) -> bytes:
     """C of ``<name>_columns``: ``name`` at points k0..k1-1, argument i of point k at base_in[i] + k·in_step[i].
 

@@ -73,3 +73,30 @@ def test_columns_loop_in_c_on_threads_matches_casadi(tmp_path, monkeypatch):
         # CasADi's map puts the (3, 3) Jacobians side by side; columns gives each one column-major
         np.testing.assert_allclose(out_j, ref_j.reshape(3, m, 3).transpose(2, 0, 1).reshape(9, m), rtol=1e-14, atol=1e-14)
     assert nat._point_s is not None
+
+
+def test_columns_work_in_a_forked_child(tmp_path, monkeypatch):
+    """The thread pool started in the parent does not exist in a forked child; the child starts its own."""
+    import multiprocessing as mp
+
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "THREADS", 2)
+    monkeypatch.setattr(codegen, "PARALLEL_BATCH_S", 0.0)
+    nat = codegen.native(_fn("cg_fork"), parallel=True)
+    X, y = np.ones((3, 500)), np.ones(2)
+    nat.columns(X, y)
+    nat.columns(X, y)  # split on the pool: its threads now run in this process
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+
+    def child():
+        queue.put(float(nat.columns(X, y)[0].sum()))
+
+    proc = ctx.Process(target=child)
+    proc.start()
+    proc.join(timeout=60)
+    alive = proc.is_alive()
+    if alive:
+        proc.kill()
+    assert not alive, "the child hung on the parent's thread pool"
+    assert queue.get(timeout=5) == float(nat.columns(X, y)[0].sum())
