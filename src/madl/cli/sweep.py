@@ -186,11 +186,17 @@ def sweep_command(
                                progress=bar, formats=formats, figures=figures)
     except MadlError as exc:  # SchedulerError among them
         fail(exc)
+    report_sweep(result, definition, f"{definition.config_name}: sweep", out_dir, as_json,
+                 retry_hint="; --retry-failed solves them again")
+
+
+def report_sweep(result, definition, title: str, out_dir: Path, as_json: bool, retry_hint: str = "") -> None:
+    """The sweep's table (or JSON) and its exit: 130 when interrupted, 1 when jobs were lost or points failed."""
     summary = result.summary()
     if as_json:
         print(dumps(summary))
     else:
-        out.print(sweep_table(summary["rows"], definition.param_paths, f"{definition.config_name}: sweep"))
+        out.print(sweep_table(summary["rows"], definition.param_paths, title))
         say(f"{summary['done']} done, {summary['failed']} failed, {summary['pending']} pending of {summary['points']} "
             f"points; solved now {result.solved}, already stored {result.skipped}; {result.wall_time_s:.1f} s on "
             f"{result.engine}; written to {out_dir}/")
@@ -203,8 +209,7 @@ def sweep_command(
                   "solve them")
         raise typer.Exit(code=1)
     if result.failed:
-        say_error(f"{result.failed} point(s) failed (see the table and {out_dir}/sweep.csv; --retry-failed solves "
-                  "them again)")
+        say_error(f"{result.failed} point(s) failed (see the table and {out_dir}/sweep.csv{retry_hint})")
         raise typer.Exit(code=1)
 
 
@@ -329,15 +334,4 @@ def run_sweep_study(study: str, models, feasible, modes, accuracy: float, compil
                                formats=formats)
     except MadlError as exc:
         fail(exc)
-    summary = result.summary()
-    if as_json:
-        print(dumps(summary))
-    else:
-        out.print(sweep_table(summary["rows"], definition.param_paths, f"{study}: {definition.config_name}"))
-        say(f"{summary['done']} done, {summary['failed']} failed of {summary['points']} points; written to {out_dir}/")
-    if result.interrupted:
-        say_error("interrupted: the finished points are stored; rerun the same command to solve the rest")
-        raise typer.Exit(code=130)
-    if result.failed:
-        say_error(f"{result.failed} point(s) failed (see the table)")
-        raise typer.Exit(code=1)
+    report_sweep(result, definition, f"{study}: {definition.config_name}", out_dir, as_json)
