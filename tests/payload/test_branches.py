@@ -144,3 +144,28 @@ def test_the_tangent_predictor_is_first_order_accurate():
     assert err_pred[0] < 0.2 * err_plain[0] and err_pred[1] < 0.2 * err_plain[1]
     assert 1.6 < err_plain[0] / err_plain[1] < 2.5  # first order
     assert 3.0 < err_pred[0] / err_pred[1] < 5.5  # second order: the predictor's own error
+
+
+def test_the_other_extremal_route_is_skipped_when_its_nlp_would_not_fit_in_memory(monkeypatch):
+    """Two modes per link on case 1 the route's NLP reached 10.1 GB; above ``route_memory_gb`` it is not built."""
+    import sys
+
+    from madl.ocp.direct import DirectOptions, direct_intervals, direct_memory_gb
+
+    def no_direct_solve(*args, **kwargs):
+        raise AssertionError("the direct solver ran although its NLP is over the memory limit")
+
+    monkeypatch.setattr(sys.modules["madl.ocp.solve"], "solve_direct", no_direct_solve)
+    spec = _spec(bounds=True)
+    need = direct_memory_gb(spec.with_payload(1.4), DirectOptions())
+    n = direct_intervals(spec.with_payload(1.4), DirectOptions())
+    assert need == pytest.approx(0.15 + 1.75e-6 * n * (spec.layout.nx + spec.layout.nu) ** 2)
+    evaluate = touch_evaluator(spec, OPTIONS, route_memory_gb=0.5 * need)
+    res = search_bisection(evaluate, m_min=1.25, step=0.25, e=0.02, max_jump=0.25)
+    # as without other extremals: the branch end is reported, and the attempts past it say why no other was tried
+    assert res.status is PayloadStatus.BRANCH_END, res.message
+    skipped = [a for a in res.attempts if "route (the direct solver from the straight line) was skipped" in
+               (a.trajectory.message if a.trajectory is not None else "")]
+    assert skipped and all(not a.converged and a.route is SeedRoute.DEFAULT_AFTER_FAILURES for a in skipped)
+    assert f"more than the {0.5 * need:g} GB allowed" in skipped[0].trajectory.message
+    assert not any(a.route is SeedRoute.OTHER_EXTREMAL for a in res.attempts)

@@ -60,7 +60,7 @@ from madl.ocp.method import Method
 from madl.ocp.result import RawSolution, SolveStatus, Trajectory
 from madl.ocp.verdict import finish
 
-__all__ = ["Scheme", "Dynamics", "DirectOptions", "solve_direct", "initial_guess"]
+__all__ = ["Scheme", "Dynamics", "DirectOptions", "solve_direct", "initial_guess", "direct_intervals", "direct_memory_gb"]
 
 
 class Scheme(enum.Enum):
@@ -313,6 +313,37 @@ class _Transcription:
         return np.concatenate(parts)
 
 
+def _mesh_frequency(spec: OcpSpec, guess: Trajectory | None) -> float:
+    omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
+    if guess is not None and guess.x.shape[0] == spec.layout.nx and np.isfinite(guess.omega_max_path):
+        # the arm stiffens as it folds (case 1: 281 -> 365 rad/s): size the mesh for the guess's path too
+        omega_max = max(omega_max, float(guess.omega_max_path))
+    return omega_max
+
+
+def direct_intervals(spec: OcpSpec, options: DirectOptions, guess: Trajectory | None = None,
+                     omega_max: float | None = None) -> int:
+    """The mesh :func:`solve_direct` transcribes ``spec`` on: ``options.intervals``, or sized from the frequencies."""
+    if options.intervals:
+        return options.intervals
+    omega_max = _mesh_frequency(spec, guess) if omega_max is None else omega_max
+    # at least 100 intervals: slow (rigid) dynamics still need a replay-accurate control interpolant
+    return intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval, minimum=100)
+
+
+# Peak resident memory of a direct solve (NLP built, IPOPT with MUMPS iterating), measured on paper case 1 with
+# one mode per link (nx = 15, nu = 4, Hermite–Simpson, implicit dynamics): 0.63 GB on 800 intervals, 1.23 GB on
+# 1746 and 2.02 GB on 3000, i.e. 0.15 GB + 1.75 kB per interval and per (nx + nu)²; with two modes per link
+# (7,997 intervals) that rule gives 7.6 GB, where the other-extremal route of a search was seen at 10.1 GB.
+_DIRECT_GB_BASE, _DIRECT_GB_PER_ENTRY = 0.15, 1.75e-6
+
+
+def direct_memory_gb(spec: OcpSpec, options: DirectOptions, guess: Trajectory | None = None) -> float:
+    """An estimate of the peak memory [GB] :func:`solve_direct` needs for ``spec`` (measured rule, see above)."""
+    width = spec.layout.nx + spec.layout.nu
+    return _DIRECT_GB_BASE + _DIRECT_GB_PER_ENTRY * direct_intervals(spec, options, guess) * width * width
+
+
 def solve_direct(
     spec: OcpSpec,
     options: DirectOptions | None = None,
@@ -358,12 +389,8 @@ def solve_direct(
             seed = None  # nothing to start from: the default start, and the message says so
         guess = seed
     lay = spec.layout
-    omega_max = highest_frequency(spec.model, [spec.x0, spec.terminal.x_goal], spec.payload)
-    if guess is not None and guess.x.shape[0] == spec.layout.nx and np.isfinite(guess.omega_max_path):
-        # the arm stiffens as it folds (case 1: 281 -> 365 rad/s): size the mesh for the guess's path too
-        omega_max = max(omega_max, float(guess.omega_max_path))
-    # at least 100 intervals: slow (rigid) dynamics still need a replay-accurate control interpolant
-    n = options.intervals or intervals_for(spec.tf, omega_max, phase_per_interval=options.phase_per_interval, minimum=100)
+    omega_max = _mesh_frequency(spec, guess)
+    n = direct_intervals(spec, options, guess, omega_max)
     key = (id(spec.model), spec.tf, spec.impose_bounds, spec.x0.tobytes(), spec.terminal.x_goal.tobytes(),
            spec.terminal.fixed.tobytes(), None if spec.terminal.tip_goal is None else spec.terminal.tip_goal.tobytes(),
            spec.weights.R.tobytes(), spec.weights.Wp.tobytes(), spec.weights.Wv.tobytes(), spec.avoidance, options.scheme,

@@ -22,6 +22,7 @@ m_p and a touch payload known in closed form):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Callable
@@ -227,10 +228,14 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
 
 
 OTHER_EXTREMAL_ITERATIONS = 150
+# the other-extremal route's direct NLP is skipped when it would need more memory than this (the peak the speed
+# issue allows any solve): with two modes per link on case 1 it would need ~7.6 GB
+ROUTE_MEMORY_GB = 4.0
 
 
 def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int = 20,
-                    arclength: bool = True, other_extremal: bool = True, predictor: bool = True) -> Evaluator:
+                    arclength: bool = True, other_extremal: bool = True, predictor: bool = True,
+                    route_memory_gb: float | None = ROUTE_MEMORY_GB) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
 
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
@@ -247,7 +252,9 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
        (the attempt's ``branch_end``);
     3. the default seed;
     4. (``other_extremal``) another extremal: the direct solver from the straight line, and the
-       indirect solver from its answer (route OTHER_EXTREMAL).
+       indirect solver from its answer (route OTHER_EXTREMAL). Skipped, and said so in the attempt's
+       message, when the direct NLP would need more than ``route_memory_gb`` GB
+       (:func:`madl.ocp.direct.direct_memory_gb`; None: no limit).
 
     The attempt's ``route`` says which start decided it (one attempt may cost several solves;
     ``solve_time_s`` counts them all) and ``extremal`` which extremal it is.
@@ -327,16 +334,32 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         if traj.success or not other_extremal:
             return Attempt.of(m, traj, SeedRoute.DEFAULT_AFTER_FAILURES, n_solves=n, solve_time_s=spent,
                               continued_from_kg=near.payload_kg, branch_end=end, model=model)
-        return other(m, near, spent, n, end)
+        return other(m, near, spent, n, end, traj)
 
-    def other(m: float, near: Attempt | None, spent: float, n: int, end) -> Attempt:
-        """The direct solver from the straight line, and (indirect) the indirect solver from its answer."""
-        from madl.ocp.direct import DirectOptions
+    def other(m: float, near: Attempt | None, spent: float, n: int, end, last) -> Attempt:
+        """The direct solver from the straight line, and (indirect) the indirect solver from its answer.
+
+        ``last`` is the failed solve that sent the search here; it decides the attempt when the direct NLP would
+        need more than ``route_memory_gb``.
+        """
+        from madl.ocp.direct import DirectOptions, direct_memory_gb
 
         # at most OTHER_EXTREMAL_ITERATIONS IPOPT iterations: from the straight line the NLP either converges in
         # tens (48 on case 1, one mode per link, EI = 96.5 N·m²) or wanders (measured: over 20 minutes at 3 kg,
         # linear clamped-free links), and the search must go on
         opts = DirectOptions(compile=getattr(options, "compile", True), max_iter=OTHER_EXTREMAL_ITERATIONS)
+        if indirect and route_memory_gb is not None:
+            need = direct_memory_gb(base.with_payload(m), opts)
+            if need > route_memory_gb:
+                # two modes per link on case 1: ~7.6 GB by the rule, seen at 10.1 GB; the route is skipped, and
+                # the attempt keeps the failed solve that sent the search here, saying why nothing else was tried
+                note = (f"; the other-extremal route (the direct solver from the straight line) was skipped: its NLP "
+                        f"would need about {need:.1f} GB, more than the {route_memory_gb:g} GB allowed")
+                failed = dataclasses.replace(last, message=last.message + note)
+                route = SeedRoute.DEFAULT if near is None else SeedRoute.DEFAULT_AFTER_FAILURES
+                return Attempt.of(m, failed, route, n_solves=n, solve_time_s=spent,
+                                  continued_from_kg=None if near is None else near.payload_kg, branch_end=end,
+                                  model=model)
         first = run(m, None, opts) if indirect else run(m)
         spent, n = spent + first.solve_time_s, n + 1
         traj = first
@@ -355,7 +378,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                 return Attempt.of(m, traj, SeedRoute.DEFAULT, model=model)
             # soft links: the default seed (a coarse direct solve) can miss every extremal (measured: case 1
             # at EI <= 186 N·m², one mode per link); the direct solver from the straight line may not
-            return other(m, None, traj.solve_time_s, 1, None)
+            return other(m, None, traj.solve_time_s, 1, None, traj)
         fold = beyond_a_fold(m, near)
         if fold is not None:  # this extremal does not exist at m: look for another one only
             return elsewhere(m, near, 0.0, 0, fold)
