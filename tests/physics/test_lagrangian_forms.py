@@ -32,15 +32,22 @@ def _textbook(model):
     v = lag.v
     qd_v = ca.mtimes(B, v)
     Bdot_v = ca.jtimes(qd_v, q, qd_v)
-    h = ca.mtimes(B.T, ca.substitute(-c - ca.gradient(lag.V, q) - lag.c_damp * qd, qd, qd_v) - ca.mtimes(M, Bdot_v))
+    damping = ca.SX.zeros(lay.nq, 1)  # the Rayleigh function's gradient: C·δ̇ on each damped link's modes
+    for rows, C in lag.damping:
+        damping[rows] = ca.mtimes(C, qd[rows])
+    h = ca.mtimes(B.T, ca.substitute(-c - ca.gradient(lag.V, q) - damping, qd, qd_v) - ca.mtimes(M, Bdot_v))
     Mr = ca.mtimes([B.T, M, B])
     return ca.Function("textbook", [lag.x, p], [Mr, h])
 
 
-@pytest.mark.parametrize("link_model, modes", [("rigid", 0), ("linear", 2), ("nonlinear", 2)])
-def test_mass_matrix_and_bias_equal_the_textbook_lagrange_equations(link_model, modes):
+@pytest.mark.parametrize("link_model, modes, damped", [("rigid", 0, False), ("linear", 2, False),
+                                                       ("nonlinear", 2, False), ("nonlinear", 2, True)])
+def test_mass_matrix_and_bias_equal_the_textbook_lagrange_equations(link_model, modes, damped):
     data = paper_dict(modes)
     data["link_model"] = link_model
+    if damped:  # both kinds: modal ratios on link 1, Kelvin–Voigt on link 2
+        data["arm"]["links"][0]["damping_ratio"] = [0.02, 0.05]
+        data["arm"]["links"][1]["kelvin_voigt"] = 1e-3
     model = build_model(parse_config(data))
     ref = _textbook(model)
     rng = np.random.default_rng(2)

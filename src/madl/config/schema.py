@@ -155,6 +155,11 @@ class LinkConfig(StrictModel):
     damping_ratio: float | list[Finite] = _q(
         "", 0.0, description="modal damping ratio, one value or one per mode (default 0, as in the paper)"
     )
+    kelvin_voigt: float = _q(
+        "s", 0.0, ge=0, allow_inf_nan=False,
+        description=("Kelvin–Voigt bending damping β: bending moment EI·(κ + β·κ̇), a damping ratio β·ω/2 at every "
+                     "frequency ω of the robot at rest, whatever the modes (default 0, as in the paper)"),
+    )
 
     @field_validator("damping_ratio")
     @classmethod

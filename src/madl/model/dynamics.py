@@ -31,8 +31,9 @@ with p̈_k = J_k qdd + J̇_k qd, so for any vector w the virtual power is
 which CasADi evaluates by forward directional derivatives of the p_k — no
 mass matrix, no Christoffel symbols, and second derivatives of it (what the
 optimal-control solvers need) stay small. V = Σ ½ δᵀK δ (eq. 2.4, w = s = 0)
-plus gravity (fixed base only); Q_d = −c ∘ qd_flex is the modal damping
-(c_k = 2 ζ_k ω_k m_k of the generating problem; zero by default, as in the paper).
+plus gravity (fixed base only); Q_d = −C·δ̇ is the damping of each link's modes
+(C = diag(2 ζ_k ω_k m_k), ω_k and m_k of the generating problem, plus β·K for Kelvin–Voigt damping of the
+bending moment, EI·(κ + β·κ̇); zero by default, as in the paper).
 
 Reduced dynamics (eq. 2.15–2.16): with qd = B v and qdd = B v̇ + Ḃ v,
 
@@ -124,8 +125,8 @@ class Lagrangian:
         (p_k(q) column, W_k) of T = ½ Σ ṗ_kᵀ W_k ṗ_k.
     V
         Potential energy (strain + gravity).
-    c_damp
-        (nq,) modal damping coefficients (zero off the flexible coordinates).
+    damping
+        (flexible coordinates of a link, its damping matrix C) for each damped link: Q_d = −C·δ̇.
     A, B, S
         Constraint matrix, its null space, the input matrix (constant).
     base, links
@@ -161,17 +162,17 @@ class Lagrangian:
         self.terms = terms
 
         V = ca.SX(0.0)
-        c_damp = ca.SX.zeros(nq, 1)
+        damping = []  # (flexible coordinates of a link, its damping matrix C)
         for lk, link, block in zip(self.links, params.links, self.blocks):
             if link.n_modes:
                 V += 0.5 * ca.mtimes([lk.delta.T, block.K, lk.delta])
-                if any(z > 0 for z in link.damping_ratio):
-                    c_damp[layout.q_link_flex(lk.index)] = block.c_damp
+                if link.damped:
+                    damping.append((layout.q_link_flex(lk.index), block.C))
         if params.gravity > 0.0:
             for lk, link, block in zip(self.links, params.links, self.blocks):
                 V += params.gravity * (ca.mtimes(lk.Pm[1, :], block.m1) + link.hub_mass * lk.origin[1])
             V += params.gravity * m_p * last.tip[1]
-        self.V, self.c_damp = V, c_damp
+        self.V, self.damping = V, damping
         self.A, self.B = _constraint_matrices(params, layout, q)
         E = np.zeros((nq, nu))
         E[layout.q_wheels.start : layout.q_joints.stop, :] = np.eye(nu)
@@ -183,13 +184,15 @@ class Lagrangian:
 
     # ------------------------------------------------------------------ pieces
     def virtual_power(self, qd, qdd, w) -> ca.SX:
-        """wᵀ e(q, qd, qdd) (no inputs): Σ (J_k w)ᵀ W_k (J_k qdd + J̇_k qd) + wᵀ ∂V/∂q + wᵀ (c ∘ qd)."""
+        """wᵀ e(q, qd, qdd) (no inputs): Σ (J_k w)ᵀ W_k (J_k qdd + J̇_k qd) + wᵀ ∂V/∂q + Σ wᵀ C δ̇ (each link's damping)."""
         q, qs = self.q, self._qds
         total = ca.SX(0.0)
         for pk, W in self.terms:
             pdd = ca.jtimes(ca.jtimes(pk, q, qs), q, qs) + ca.jtimes(pk, q, qdd)
             total += ca.dot(ca.jtimes(pk, q, w), ca.mtimes(W, pdd))
-        total += ca.dot(w, ca.gradient(self.V, q)) + ca.dot(w, self.c_damp * qs)
+        total += ca.dot(w, ca.gradient(self.V, q))
+        for rows, C in self.damping:
+            total += ca.dot(w[rows], ca.mtimes(C, qs[rows]))
         return ca.substitute(total, qs, qd)
 
     def reduced_virtual_power(self, a, w_v) -> ca.SX:

@@ -16,7 +16,7 @@ m1         (n_a,)            ∫ ρ g dx (gravity)
 g_tip      (n_a,)            g(L), the tip's shape functions
 slope      (n,)              φ_k'(L), the tip slope of each mode
 K          (n, n)            ∫ EI φ_j'' φ_k'' dx, the stiffness
-c_damp     (n,)              2 ζ_k ω_k m_k, modal damping (eq. in madl.model.dynamics)
+C          (n, n)            diag(2 ζ_k ω_k m_k) + β K, the damping (modal ratios and Kelvin–Voigt)
 samples    (n_a, S)          g at the S = 11 drawing/clearance points along the link
 =========  ================  ===================================================
 
@@ -54,7 +54,7 @@ class ParameterLayout:
     def shapes(self, i: int) -> dict[str, tuple[int, int]]:
         n = self.n_modes[i]
         na = n_shape_functions(n, self.nonlinear)
-        return {"G": (na, na), "m1": (na, 1), "g_tip": (na, 1), "slope": (n, 1), "K": (n, n), "c_damp": (n, 1),
+        return {"G": (na, na), "m1": (na, 1), "g_tip": (na, 1), "slope": (n, 1), "K": (n, n), "C": (n, n),
                 "samples": (na, SAMPLES_PER_LINK)}
 
     def link_slice(self, i: int) -> slice:
@@ -83,7 +83,7 @@ class LinkBlock:
     g_tip: object
     slope: object
     K: object
-    c_damp: object
+    C: object
     samples: object
 
 
@@ -124,9 +124,12 @@ def parameter_vector(layout: ParameterLayout, link_model: LinkModel, links, base
         slope = basis.shape(link.length, 1)[:, 0] if n else np.zeros(0)
         K = basis.stiffness if n else np.zeros((0, 0))
         zeta = np.asarray(link.damping_ratio, dtype=float)
-        c_damp = 2.0 * zeta * basis.frequencies * np.diag(basis.generating_mass) if n else np.zeros(0)
+        # modal ratios on the generating problem's modes, and Kelvin–Voigt damping of the bending moment,
+        # EI·(κ + β·κ̇): its Rayleigh function ½ β ∫ EI (v̇'')² dx = ½ β δ̇ᵀ K δ̇ makes C proportional to K
+        C = (np.diag(2.0 * zeta * basis.frequencies * np.diag(basis.generating_mass)) + link.kelvin_voigt * K
+             if n else np.zeros((0, 0)))
         samples = _shape_values(basis, np.linspace(0.0, link.length, SAMPLES_PER_LINK), nonlinear)
-        values = {"G": G, "m1": m1, "g_tip": g_tip, "slope": slope, "K": K, "c_damp": c_damp, "samples": samples}
+        values = {"G": G, "m1": m1, "g_tip": g_tip, "slope": slope, "K": K, "C": C, "samples": samples}
         for name, (r, c) in layout.shapes(i).items():
             arr = np.asarray(values[name], dtype=float).reshape((r, c), order="F") if r * c else np.zeros((r, c))
             parts.append(arr.ravel(order="F"))

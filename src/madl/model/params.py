@@ -71,6 +71,12 @@ class LinkParams:
     hub_inertia: float
     damping_ratio: tuple[float, ...]
     n_modes: int
+    kelvin_voigt: float = 0.0  # β [s]: bending moment EI·(κ + β·κ̇)
+
+    @property
+    def damped(self) -> bool:
+        """Whether the link's modes carry any damping (modal ratios or Kelvin–Voigt)."""
+        return self.n_modes > 0 and (any(z > 0 for z in self.damping_ratio) or self.kelvin_voigt > 0)
 
     @property
     def rho(self) -> float:
@@ -241,7 +247,8 @@ def build_params(config: RobotConfig, link_model: LinkModel | None = None) -> Ro
             raise ConfigError(f"arm.links[{i}]: EI = E·I = {lk.flexural_rigidity:g} N·m² is beyond floating point "
                               f"(E = {lk.E} Pa, I = {lk.I} m⁴)")
         links.append(LinkParams(length=lk.length, mass=lk.mass, EI=lk.flexural_rigidity, hub_mass=lk.hub_mass,
-                                hub_inertia=lk.hub_inertia, damping_ratio=lk.damping_ratios[:n], n_modes=n))
+                                hub_inertia=lk.hub_inertia, damping_ratio=lk.damping_ratios[:n], n_modes=n,
+                                kelvin_voigt=lk.kelvin_voigt))
     act = config.actuators
     params = RobotParams(
         base=base,
