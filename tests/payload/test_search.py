@@ -161,3 +161,34 @@ def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
     assert feasible.success, feasible.message
     # the bang-bang switch falls inside an interval: O(h) below the exact limit, h = 1/200
     assert 4.0 - 0.05 <= feasible.payload_max_kg <= 4.0 + 1e-6
+
+
+def test_after_a_continuation_the_search_steps_at_once_with_the_step_that_converged(monkeypatch):
+    """A synthetic basin: every warm start from more than 0.3 kg away fails. The first 0.5 kg jump fails
+    (predicted and plain guess, 2 solves) and two 0.25 kg steps converge; the next 0.5 kg jump then goes
+    straight to 0.25 kg steps (2 solves), and no solve is tried from farther than the step learned."""
+    import sys
+
+    solve_module = sys.modules["madl.ocp.solve"]
+    real = solve_module.solve
+    jumps = []
+
+    def solve_in_a_basin(spec, options=None, *, guess=None, raise_on_failure=True, **kw):
+        if guess is not None:
+            jump = abs(float(spec.payload[0]) - guess.payload_kg)
+            jumps.append(jump)
+            if jump > 0.3:
+                return dataclasses.replace(guess, status=SolveStatus.NOT_CONVERGED, message="outside the basin")
+        return real(spec, options, guess=guess, raise_on_failure=raise_on_failure, **kw)
+
+    monkeypatch.setattr(solve_module, "solve", solve_in_a_basin)
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
+    evaluate = touch_evaluator(spec, IndirectOptions(compile=False), arclength=False, other_extremal=False)
+    first = evaluate(0.5, None)
+    second = evaluate(1.0, first)
+    assert second.route is SeedRoute.CONTINUATION and second.n_solves == 4 and second.converged
+    assert second.trajectory.payload_kg == pytest.approx(1.0)
+    jumps.clear()
+    third = evaluate(1.5, second)
+    assert third.route is SeedRoute.CONTINUATION and third.n_solves == 2 and third.converged
+    assert jumps == pytest.approx([0.25, 0.25])

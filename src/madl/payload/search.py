@@ -245,7 +245,9 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     When that fails, in this order:
 
     1. natural continuation from there with an adaptive step: halved after a failed step (down to
-       ``min_step_kg``), doubled after two converged ones in a row, at most ``max_solves`` solves;
+       ``min_step_kg``), doubled after two converged ones in a row, at most ``max_solves`` solves.
+       Once a continuation has converged, a later payload farther than its longest converged step
+       from every converged one skips the warm start and continues with that step at once;
     2. (indirect, ``arclength``) pseudo-arclength continuation of the same extremal
        (:func:`madl.ocp.indirect.branch.probe`): it passes a spot where the branch is steep in m,
        or locates the fold where the extremal turns back and ceases to exist at heavier payloads
@@ -313,6 +315,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         return traj, None
 
     folds: list = []  # folds located so far (BranchEnd) on the extremal continued from the first payload
+    continued = {"step": None}  # the last payload step the continuation below converged with
 
     def beyond_a_fold(m: float, near: Attempt):
         """A located fold between ``near`` and m on the extremal ``near`` lies on, or None.
@@ -382,18 +385,31 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         fold = beyond_a_fold(m, near)
         if fold is not None:  # this extremal does not exist at m: look for another one only
             return elsewhere(m, near, 0.0, 0, fold)
-        traj, spent, n = warm(m, near.trajectory)
-        if traj.success:
-            return Attempt.of(m, traj, SeedRoute.WARM, n_solves=n, solve_time_s=spent, continued_from_kg=near.payload_kg,
-                              model=model)
+        span = m - near.payload_kg
+        learned = continued["step"]
+        if learned is not None and abs(span) > learned * (1 + 1e-9):
+            # a step this long failed earlier in the search, and continuation with ``learned`` converged: go on
+            # with that at once (measured, case 1, two modes per link, Kelvin–Voigt β = 1.2e-4 s: every 0.5 kg
+            # warm start failed, 2 solves each, and the 0.25 kg steps after it converged)
+            traj, spent, n = None, 0.0, 0
+            step = float(np.sign(span)) * learned
+        else:
+            traj, spent, n = warm(m, near.trajectory)
+            if traj.success:
+                return Attempt.of(m, traj, SeedRoute.WARM, n_solves=n, solve_time_s=spent,
+                                  continued_from_kg=near.payload_kg, model=model)
+            step = 0.5 * span
         # continue in the payload from the converged neighbour, halving the step after each failure
         base_m, base_traj = near.payload_kg, near.trajectory
-        step, streak = 0.5 * (m - base_m), 0
+        streak, converged_here = 0, False
         while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:
             m_k = base_m + step
             traj, took, k = warm(m_k, base_traj)
             spent, n = spent + took, n + k
             if traj.success:
+                # the longest step that converged (not one cut short by the distance left)
+                continued["step"] = max(abs(step), continued["step"] if converged_here else 0.0)
+                converged_here = True
                 base_m, base_traj, streak = m_k, traj, streak + 1
                 if abs(m - base_m) <= 1e-12:
                     break
@@ -401,7 +417,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                 step = float(np.sign(m - base_m)) * min(grow * abs(step), abs(m - base_m))
             else:
                 step, streak = 0.5 * step, 0
-        if traj.success and abs(base_m - m) <= 1e-12:
+        if traj is not None and traj.success and abs(base_m - m) <= 1e-12:
             return Attempt.of(m, traj, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=spent,
                               continued_from_kg=near.payload_kg, model=model)
         started = time.perf_counter()
