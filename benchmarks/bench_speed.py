@@ -46,14 +46,19 @@ PROBLEMS = {
     "solve-3": ("solve", "nonlinear", 3, None),  # mode convergence (issue 13, item 3); not in the default set
     "touch-1": ("touch", "nonlinear", 1, 30.0),
     "touch-2": ("touch", "nonlinear", 2, 180.0),
+    # the same with the links' bending damped (Kelvin–Voigt, zeta = 1 % at the lowest robot mode): the undamped
+    # two-mode optimum moves too fast with the payload for the search (docs/optimal-control.md, Speed)
+    "touch-2-kv": ("touch", "nonlinear", 2, 180.0),
     "feasible-1": ("feasible", "nonlinear", 1, 120.0),
     "feasible-2": ("feasible", "nonlinear", 2, 600.0),
     "compile-2": ("compile", "nonlinear", 2, 60.0),
 }
 DEFAULT = ["solve-rigid", "solve-1", "solve-2", "touch-1", "compile-2"]
+KELVIN_VOIGT_S = {"touch-2-kv": 1.2e-4}  # arm.links[*].kelvin_voigt of a problem (0 when not listed)
 
 
-def _spec(link_model: str, modes: int, *, payload: float = 0.5, impose_bounds: bool = False):
+def _spec(link_model: str, modes: int, *, payload: float = 0.5, impose_bounds: bool = False,
+          kelvin_voigt: float = 0.0):
     import copy
 
     from madl.config.load import config_to_dict, load_config, parse_config
@@ -65,6 +70,7 @@ def _spec(link_model: str, modes: int, *, payload: float = 0.5, impose_bounds: b
     if modes:
         for link in data["arm"]["links"]:
             link["modes"] = modes
+            link["kelvin_voigt"] = kelvin_voigt
     model = build_model(parse_config(data), LinkModel(link_model))
     return build_spec(model, payload_mass=payload, impose_bounds=impose_bounds)
 
@@ -133,7 +139,8 @@ def baseline_solve(spec, omega_max: float, wall_limit_s: float, min_intervals: i
 def run_problem(name: str, baseline_limit_s: float) -> dict:
     """Runs in the child process: madl (warm cache) and, for solves, the baseline."""
     kind, link_model, modes, target = PROBLEMS[name]
-    out: dict = {"problem": name, "target_s": target}
+    beta = KELVIN_VOIGT_S.get(name, 0.0)
+    out: dict = {"problem": name, "target_s": target, "kelvin_voigt_s": beta}
     if kind == "compile":
         os.environ["MADL_CACHE_DIR"] = tempfile.mkdtemp(prefix="madl-bench-cache-")
         from madl.ocp.indirect import IndirectOptions
@@ -155,7 +162,7 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
         from madl.ocp.solve import solve
 
         # warm the compile cache (and the per-structure function caches) at another payload
-        solve(_spec(link_model, modes, payload=1.0), IndirectOptions(), raise_on_failure=False)
+        solve(_spec(link_model, modes, payload=1.0, kelvin_voigt=beta), IndirectOptions(), raise_on_failure=False)
         if kind == "solve":
             spec = _spec(link_model, modes)
             start = time.perf_counter()
@@ -168,7 +175,7 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
             from madl.payload.result import Criterion
             from madl.payload.study import find_madl
 
-            spec = _spec(link_model, modes, impose_bounds=True)
+            spec = _spec(link_model, modes, impose_bounds=True, kelvin_voigt=beta)
             start = time.perf_counter()
             study = find_madl(spec, Criterion.TOUCH if kind == "touch" else Criterion.FEASIBLE)
             out["madl_s"] = time.perf_counter() - start
