@@ -192,3 +192,12 @@ def test_after_a_continuation_the_search_steps_at_once_with_the_step_that_conver
     third = evaluate(1.5, second)
     assert third.route is SeedRoute.CONTINUATION and third.n_solves == 2 and third.converged
     assert jumps == pytest.approx([0.25, 0.25])
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_the_route_memory_limit_must_be_a_positive_number_of_gigabytes(bad):
+    from madl.errors import InputError
+
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
+    with pytest.raises(InputError, match=r"route_memory_gb = .*must be a finite number of GB > 0"):
+        touch_evaluator(spec, IndirectOptions(compile=False), route_memory_gb=bad)

@@ -269,6 +269,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     from madl.ocp.method import Method
     from madl.ocp.solve import method_of, solve
 
+    if route_memory_gb is not None and not (math.isfinite(route_memory_gb) and route_memory_gb > 0):
+        raise InputError(f"route_memory_gb = {route_memory_gb}: must be a finite number of GB > 0 (or None: no limit)")
     if spec.bounds is None:
         raise InputError("actuators: the touch criterion needs motor envelopes ([actuators] stall_torque, slope)")
     base = spec.with_bounds(False)
@@ -315,7 +317,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         return traj, None
 
     folds: list = []  # folds located so far (BranchEnd) on the extremal continued from the first payload
-    continued = {"step": None}  # the last payload step the continuation below converged with
+    learned_step: float | None = None  # the longest payload step of the last continuation that converged
 
     def beyond_a_fold(m: float, near: Attempt):
         """A located fold between ``near`` and m on the extremal ``near`` lies on, or None.
@@ -375,6 +377,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                           continued_from_kg=None if near is None else near.payload_kg, branch_end=end, model=model)
 
     def evaluate(m: float, near: Attempt | None) -> Attempt:
+        nonlocal learned_step
         if near is None:
             traj = run(m)
             if traj.success or not other_extremal:
@@ -386,7 +389,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         if fold is not None:  # this extremal does not exist at m: look for another one only
             return elsewhere(m, near, 0.0, 0, fold)
         span = m - near.payload_kg
-        learned = continued["step"]
+        learned = learned_step
         if learned is not None and abs(span) > learned * (1 + 1e-9):
             # a step this long failed earlier in the search, and continuation with ``learned`` converged: go on
             # with that at once (measured, case 1, two modes per link, Kelvin–Voigt β = 1.2e-4 s: every 0.5 kg
@@ -401,15 +404,13 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
             step = 0.5 * span
         # continue in the payload from the converged neighbour, halving the step after each failure
         base_m, base_traj = near.payload_kg, near.trajectory
-        streak, converged_here = 0, False
+        streak, longest = 0, 0.0
         while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:
             m_k = base_m + step
             traj, took, k = warm(m_k, base_traj)
             spent, n = spent + took, n + k
             if traj.success:
-                # the longest step that converged (not one cut short by the distance left)
-                continued["step"] = max(abs(step), continued["step"] if converged_here else 0.0)
-                converged_here = True
+                longest = max(longest, abs(step))  # the max: a last step cut short by the distance left is no measure
                 base_m, base_traj, streak = m_k, traj, streak + 1
                 if abs(m - base_m) <= 1e-12:
                     break
@@ -417,6 +418,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                 step = float(np.sign(m - base_m)) * min(grow * abs(step), abs(m - base_m))
             else:
                 step, streak = 0.5 * step, 0
+        if longest > 0.0:
+            learned_step = longest
         if traj is not None and traj.success and abs(base_m - m) <= 1e-12:
             return Attempt.of(m, traj, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=spent,
                               continued_from_kg=near.payload_kg, model=model)
