@@ -9,6 +9,7 @@ from madl.config.load import parse_config
 from madl.config.schema import LinkModel
 from madl.errors import ConfigError, InputError
 from madl.model.model import build_model
+from madl.ocp.problem import MaxPayload
 from madl.sim.motion import task_reference_motion
 from madl.sim.prescribed import PrescribedMotion, simulate_prescribed
 from madl.sim.simulate import TorqueTable, simulate
@@ -66,6 +67,15 @@ def test_motion_and_payload_errors(rigid):
             call()
     with pytest.raises(InputError, match=r"payload\.inertia = nan kg·m²: must be a finite number >= 0"):
         rigid.payload_vector(1.0, float("nan"))
+
+
+def test_max_payload_objective_errors():
+    with pytest.raises(InputError, match=r"MaxPayload\.effort_weight = 0: must be > 0"):
+        MaxPayload(effort_weight=0.0)
+    with pytest.raises(InputError, match=r"MaxPayload\.effort_weight = -1e-05: must be a finite number >= 0"):
+        MaxPayload(effort_weight=-1e-5)
+    with pytest.raises(InputError, match=r"MaxPayload\.m_max = 1\.0 kg: must be > m_min = 2\.0 kg"):
+        MaxPayload(m_min=2.0, m_max=1.0)
 
 
 def _with_goal(x, y, phi_deg):

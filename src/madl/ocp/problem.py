@@ -143,6 +143,9 @@ class MaxPayload:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise InputError(f"MaxPayload.{name} = {value!r}: must be a finite number >= 0")
+        if self.effort_weight == 0:
+            # without the effort term the torques are not unique, and the NLP's J is read from its objective
+            raise InputError("MaxPayload.effort_weight = 0: must be > 0 (the effort term makes the torques unique)")
         if not self.m_max > self.m_min:
             raise InputError(f"MaxPayload.m_max = {self.m_max} kg: must be > m_min = {self.m_min} kg")
 
