@@ -50,6 +50,9 @@ PROBLEMS = {
     # two-mode optimum moves too fast with the payload for the search (docs/optimal-control.md, Speed)
     "touch-2-kv": ("touch", "nonlinear", 2, 180.0),
     "feasible-1": ("feasible", "nonlinear", 1, 120.0),
+    # the same criterion by continuation of bounded indirect solves to their branch's fold (--feasible-search)
+    "feasible-1-cont": ("feasible-cont", "nonlinear", 1, 120.0),
+    "feasible-2-cont": ("feasible-cont", "nonlinear", 2, 600.0),
     "feasible-2": ("feasible", "nonlinear", 2, 600.0),
     "compile-2": ("compile", "nonlinear", 2, 60.0),
 }
@@ -177,7 +180,10 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
 
             spec = _spec(link_model, modes, impose_bounds=True, kelvin_voigt=beta)
             start = time.perf_counter()
-            study = find_madl(spec, Criterion.TOUCH if kind == "touch" else Criterion.FEASIBLE)
+            from madl.payload.result import SearchMethod
+
+            search = SearchMethod.CONTINUATION if kind == "feasible-cont" else SearchMethod.BISECTION
+            study = find_madl(spec, Criterion.TOUCH if kind == "touch" else Criterion.FEASIBLE, search=search)
             out["madl_s"] = time.perf_counter() - start
             res = study.result
             best = res.best

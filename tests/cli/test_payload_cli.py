@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pytest
+
 from typer.testing import CliRunner
 
 from madl.cli.app import app
@@ -48,3 +51,50 @@ def test_feasible_is_above_touch(tmp_path):
 def test_bad_criterion_is_a_usage_error(tmp_path):
     res = runner.invoke(app, ["payload", _config(tmp_path), "--criterion", "heaviest"])
     assert res.exit_code == 2
+
+
+def _bang_bang_max_payload(stall: float, slope: float, theta: float, tf: float, rod_inertia: float) -> float:
+    """The heaviest tip mass one rigid link (no gravity) can move rest to rest by theta in tf.
+
+    At the maximum the only feasible torque is bang-bang on the envelope U± = ±K1 − K2·ω: accelerate on
+    I·ω̇ = K1 − K2·ω until t1, brake on I·ω̇ = −K1 − K2·ω to rest at tf. Both arcs integrate in closed form;
+    I = rod_inertia + m (L = 1 m) and t1 solve the two conditions (end at rest at tf, angle theta).
+    """
+    from scipy.optimize import fsolve
+
+    k1, k2 = stall, slope
+
+    def conditions(z):
+        inertia, t1 = z
+        a = k2 / inertia
+        w1 = k1 / k2 * (1 - np.exp(-a * t1))
+        theta1 = k1 / k2 * (t1 - (1 - np.exp(-a * t1)) / a)
+        tau2 = np.log((k2 * w1 + k1) / k1) / a
+        theta2 = inertia * w1 / k2 - k1 / k2 * tau2
+        return [t1 + tau2 - tf, theta1 + theta2 - theta]
+
+    inertia, _ = fsolve(conditions, [4.0, 0.5 * tf], xtol=1e-13)
+    return float(inertia - rod_inertia)
+
+
+def test_feasible_continuation_reaches_the_bang_bang_maximum(tmp_path):
+    res = runner.invoke(app, ["payload", _config(tmp_path), "--criterion", "feasible", "--feasible-search",
+                              "continuation", "--no-compile", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["search"] == "continuation" and data["status"] == "bound" and data["success"]
+    m_star = _bang_bang_max_payload(20.0, 1.0, 1.0, 1.0, rod_inertia=3.0 / 3)  # 3 kg rod, L = 1 m
+    assert 3.9 < m_star < 4.0  # 4 kg without the back-EMF term (u = ±20: theta = 20·tf²/(4·I))
+    fold = data["branch_ends"][-1]
+    assert fold["payload_kg"] == pytest.approx(m_star, rel=1e-3)
+    assert m_star - 0.1 <= data["payload_max_kg"] <= m_star
+    assert data["max_torque_ratio"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_feasible_search_usage_errors(tmp_path):
+    cfg = _config(tmp_path)
+    res = runner.invoke(app, ["payload", cfg, "--feasible-search", "continuation"])
+    assert res.exit_code == 1 and "--criterion feasible" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--feasible-search", "continuation",
+                              "--starts", "2"])
+    assert res.exit_code == 1 and "one start" in res.output

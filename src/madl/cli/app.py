@@ -20,14 +20,14 @@ import typer
 from rich.table import Table
 from rich.text import Text
 
-from madl.cli.common import (AvoidChoice, CompileOption, FigureFormatOption, ForceOption, JsonOption, LinkModelOption,
-                             ModesOption, TouchSearch, apply_avoid, err, fail, figure_formats, folder_config, load_model,
+from madl.cli.common import (AvoidChoice, CompileOption, FeasibleSearch, FigureFormatOption, ForceOption, JsonOption,
+                             LinkModelOption, ModesOption, TouchSearch, apply_avoid, err, fail, figure_formats, folder_config, load_model,
                              out, out_path, parse_link_models, say, say_error, trajectory_table, with_modes)
 from madl.cli.guard import close_out, open_out
 from madl.cli.studies import STUDIES, compare_table, print_obstacle_study, print_vibration_study
 from madl.cli.sweep import check_starts, is_sweep_folder, payload_starts, show_sweep, starts_table, sweep_command
 from madl.config.load import list_examples, load_config
-from madl.errors import MadlError
+from madl.errors import InputError, MadlError
 from madl.io.jsonio import dumps
 from madl.ocp.method import Method
 from madl.payload.result import Criterion, SearchMethod
@@ -334,6 +334,10 @@ def payload(
                                        help="touch: two-stage (the paper's Fig. 3) or bisection"),
     method: Method = typer.Option(Method.INDIRECT, "--method", case_sensitive=False,
                                   help="trajectory solver of the touch searches"),
+    feasible_search: Optional[FeasibleSearch] = typer.Option(
+        None, "--feasible-search", case_sensitive=False,
+        help="feasible: nlp (the default: one NLP, the payload a variable) or continuation (bounded indirect solves from --m-min "
+             "to the fold of their branch; much faster on flexible links)"),
     link_model: LinkModelOption = None,
     modes: ModesOption = None,
     m_min: float = typer.Option(0.5, "--m-min", help="smallest payload tried [kg] (the paper's mp_min)"),
@@ -373,6 +377,12 @@ def payload(
 
     formats = figure_formats(figure_format)
     check_starts(starts, [criterion])
+    if feasible_search is not None and criterion is not Criterion.FEASIBLE:
+        fail(InputError(f"--feasible-search {feasible_search.value}: a search of the feasible criterion; add "
+                        f"--criterion feasible (touch searches are chosen by --search)"))
+    if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:
+        fail(InputError(f"--starts {starts}: the continuation has one start (--m-min); starts are of the feasible NLP "
+                        f"(--feasible-search nlp)"))
     try:
         cfg, model = load_model(config, link_model, modes)
         spec = apply_avoid(build_spec(model, impose_bounds=False), avoid)
@@ -381,7 +391,9 @@ def payload(
             study = payload_starts(cfg, model.link_model, avoid, starts, workers, scheduler, m_max, compile_)
         else:
             with err.status("MADL …") as status:
-                study = find_madl(spec, criterion, search=SearchMethod(search.value), method=method, m_min=m_min,
+                chosen = (SearchMethod.CONTINUATION if criterion is Criterion.FEASIBLE
+                          and feasible_search is FeasibleSearch.CONTINUATION else SearchMethod(search.value))
+                study = find_madl(spec, criterion, search=chosen, method=method, m_min=m_min,
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
                                   scan_max=scan_max, compile=compile_,
                                   progress=lambda text: status.update(text + " …"))

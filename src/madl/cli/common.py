@@ -43,6 +43,13 @@ class AvoidChoice(enum.Enum):
     NONE = "none"
 
 
+class FeasibleSearch(enum.Enum):
+    """``--feasible-search`` of the feasible criterion."""
+
+    NLP = "nlp"
+    CONTINUATION = "continuation"
+
+
 class TouchSearch(enum.Enum):
     """``--search`` of the touch criterion."""
 

@@ -21,13 +21,14 @@ own payload, and the polishing solve (exact basis) confirms it.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 from madl.errors import InputError
 from madl.ocp.direct import DirectOptions, solve_direct
 from madl.payload.result import Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod, SeedRoute
 
-__all__ = ["max_feasible_payload", "WARM_START_IPOPT"]
+__all__ = ["max_feasible_payload", "feasible_by_continuation", "WARM_START_IPOPT"]
 
 # IPOPT from a good primal guess: start the barrier small and keep the guess's slacks. Measured on paper
 # case 1 (nonlinear, 1 mode per link), a bounded direct solve seeded from the indirect optimum took 212
@@ -103,3 +104,105 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
            f"at {polished.max_torque_ratio:.3f} of its envelope at t = {polished.binding_time_s:.3f} s{basis_note}")
     return PayloadResult(m_found, Criterion.FEASIBLE, SearchMethod.NLP, nlp.payload_kg * polish_margin, attempts,
                          wall, PayloadStatus.BOUND, msg, polished, nlp_payload_kg=nlp.payload_kg)
+
+
+# |tau_m| of the unit tangent (scaled) below which a branch point that stops the arclength steps is the fold itself
+FOLD_TAU_M = 1e-6
+
+
+def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
+                             m_max: float = 200.0, progress=None) -> PayloadResult:
+    """The feasible MADL by continuation: bounded minimum-effort solves, heavier and heavier, to where they end.
+
+    Every payload is an indirect solve with the motor envelopes imposed (smooth saturation), started from
+    the last converged one moved along its branch's tangent (:func:`madl.ocp.indirect.branch.tangent_guess`,
+    the plain solution when the prediction fails). Each converged solve is replayed: a trajectory that keeps
+    every motor inside its envelope, so its payload is feasible. The step grows by 1.5 after a success, up to
+    0.8 of the last step that failed (a cap relaxed by 1.2 after each success), and is halved after a
+    failure; when it falls below ``e`` the branch is followed by pseudo-arclength
+    (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where it turns back (a fold)
+    the family of minimum-effort trajectories ends: at the fold the feasible set of that family shrinks to
+    one trajectory, so the fold is a local maximum of the payload, as the NLP's optimum of
+    :func:`max_feasible_payload` is. The result is then ``BOUND``, its payload the heaviest converged one
+    (the fold's own payload is in the last attempt's ``branch_end``); when the branch stalls instead, it is
+    ``FAILED_SOLVE`` (a lower bound).
+
+    Measured on paper case 1 (benchmarks/bench_speed.py, feasible-1 and feasible-1-continuation): the NLP
+    crawls (about 0.007 kg per IPOPT iteration of 6 s at one mode per link), while the continuation's
+    solves take a few seconds each.
+    """
+    from madl.ocp.indirect import IndirectOptions
+    from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_guess
+    from madl.ocp.solve import solve
+
+    if spec.bounds is None:
+        raise InputError("actuators: the feasible criterion needs motor envelopes ([actuators] stall_torque, slope)")
+    if spec.avoidance is not None and not spec.potential_active:
+        raise InputError("task.avoidance.method = constraint: the continuation's solves are indirect and cannot "
+                         "impose hard clearance constraints; use the feasible NLP (--feasible-search nlp)")
+    for name, value in (("m_min", m_min), ("step", step), ("e", e), ("m_max", m_max)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InputError(f"{name} = {value!r}: must be a finite number > 0 kg")
+    if not m_max > m_min:
+        raise InputError(f"m_max = {m_max} kg: must be > m_min = {m_min} kg")
+    opts = options or IndirectOptions()
+    say = progress or (lambda text: None)
+    base = spec.with_bounds(True)
+    model = spec.model
+    started = time.perf_counter()
+
+    def result(payload, status, message, traj, failed_at=None):
+        return PayloadResult(payload, Criterion.FEASIBLE, SearchMethod.CONTINUATION, e, attempts,
+                             time.perf_counter() - started, status, message, traj, failed_at_kg=failed_at)
+
+    say(f"feasible: bounded solve at {m_min:g} kg")
+    traj = solve(base.with_payload(m_min), opts, raise_on_failure=False)
+    attempts = [Attempt.of(m_min, traj, SeedRoute.DEFAULT, model=model)]
+    if not attempts[0].allowed:
+        return result(None, PayloadStatus.NONE_ALLOWED, f"the bounded solve at {m_min:g} kg did not converge: "
+                      f"{traj.message}", traj, failed_at=m_min)
+    m, h, failed_at = m_min, step, None
+    cap = math.inf  # 0.8 of the last step that failed, relaxed by 1.2 after each success: no retrying a failed size
+    while h >= e and m < m_max:
+        m_new = min(m + h, m_max)
+        t0 = time.perf_counter()
+        try:
+            guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
+        except RuntimeError:  # no tangent (singular Newton matrix): the plain solution
+            guess = traj
+        out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 1
+        if not out.success and guess is not traj:
+            out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 2
+        attempt = Attempt.of(m_new, out, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=time.perf_counter() - t0,
+                             continued_from_kg=m, model=model)
+        attempts.append(attempt)
+        say(f"feasible: {sum(a.n_solves for a in attempts)} solves; last {m_new:.4g} kg "
+            f"({'converged' if attempt.allowed else attempt.status.value})")
+        if attempt.allowed:
+            cap *= 1.2
+            m, traj, h = m_new, out, min(h * 1.5, cap)
+        else:
+            failed_at, cap, h = m_new, 0.8 * (m_new - m), h * 0.5
+    if m >= m_max:
+        return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
+                      f"that)", traj)
+    say(f"feasible: following the branch from {m:.4g} kg by pseudo-arclength")
+    point, end, _ = probe(base.with_payload(m), opts, traj, failed_at, first_step_kg=max(h, 1e-3), max_steps=200)
+    if end is not None:
+        attempts[-1] = dataclasses.replace(attempts[-1], branch_end=end)
+    where = (f"{traj.binding_actuator} at {traj.max_torque_ratio:.3f} of its envelope at t = "
+             f"{traj.binding_time_s:.3f} s")
+    # the arclength steps can creep up to the turn without passing it: a tangent with no payload component
+    # (and a singular Newton matrix) is the fold itself (measured, rigid case 1: tau_m = 3e-9 at 21.8223 kg, where
+    # the NLP of max_feasible_payload with effort weight 1e-6, seeded there, finds 21.8206 kg)
+    at_turn = end is not None and end.kind is BranchEndKind.STALLED and abs(end.tau_m) <= FOLD_TAU_M
+    if end is not None and (end.kind is BranchEndKind.FOLD or at_turn):
+        how = "turns back" if end.kind is BranchEndKind.FOLD else f"turns vertical (tangent's payload component {end.tau_m:.1e})"
+        return result(m, PayloadStatus.BOUND, f"{m:.4g} kg (feasible, continuation of bounded solves): {where}; the "
+                      f"branch of minimum-effort trajectories {how} at {end.payload_kg:.5g} kg, a local maximum of "
+                      f"the payload", traj)
+    why = end.message if end is not None else (f"pseudo-arclength passes {failed_at:.4g} kg, where the natural "
+                                               f"continuation's solve failed")
+    return result(m, PayloadStatus.FAILED_SOLVE, f"{m:.4g} kg is feasible ({where}), but the continuation stopped "
+                  f"below {failed_at:.4g} kg without a located fold: {why}. A lower bound of the feasible MADL",
+                  traj, failed_at=failed_at)

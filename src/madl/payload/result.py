@@ -30,6 +30,7 @@ class SearchMethod(enum.Enum):
     TWO_STAGE = "two-stage"  # the paper's Fig. 3
     BISECTION = "bisection"  # bracketing, then regula falsi with a bisection safeguard
     NLP = "nlp"  # the feasible criterion: one NLP with m_p as a variable
+    CONTINUATION = "continuation"  # the feasible criterion: bounded solves continued in the payload to their fold
 
 
 class PayloadStatus(enum.Enum):

@@ -142,7 +142,9 @@ def find_madl(
     criterion
         TOUCH (the paper's) or FEASIBLE (one NLP with m_p as a variable).
     search, method
-        Touch: the search (two-stage or bisection) and the trajectory solver.
+        Touch: the search (two-stage or bisection) and the trajectory solver. Feasible: CONTINUATION
+        follows bounded indirect solves from m_min to the fold of their branch
+        (:func:`~madl.payload.feasible.feasible_by_continuation`); anything else is the NLP.
     m_min, step, e, m_max
         Smallest payload, first step, accuracy and largest payload [kg].
     max_jump
@@ -162,8 +164,18 @@ def find_madl(
     say = progress or (lambda text: None)
     if not isinstance(criterion, Criterion):
         raise InputError(f"criterion = {criterion!r}: must be a madl.payload.Criterion (touch or feasible)")
-    if criterion is Criterion.TOUCH and search is SearchMethod.NLP:
-        raise InputError("search = nlp: only the feasible criterion is one NLP; use two-stage or bisection for touch")
+    if criterion is Criterion.TOUCH and search in (SearchMethod.NLP, SearchMethod.CONTINUATION):
+        raise InputError(f"search = {search.value}: a search of the feasible criterion; use two-stage or bisection "
+                         f"for touch")
+    if criterion is Criterion.FEASIBLE and search is SearchMethod.CONTINUATION:
+        if starts != 1:
+            raise InputError(f"starts = {starts}: the continuation has one start (the smallest payload); starts are "
+                             f"of the feasible NLP")
+        from madl.payload.feasible import feasible_by_continuation
+
+        result = feasible_by_continuation(spec, options_for(Method.INDIRECT, compile=compile, intervals=intervals),
+                                          m_min=m_min, step=step, e=e, m_max=m_max, progress=progress)
+        return PayloadStudy(spec, result, seed_note=f"bounded solves continued from {m_min:g} kg")
     if scan and not (np.isfinite(scan_max) and scan_max > m_min):
         raise InputError(f"scan_max = {scan_max} kg: must be > m_min = {m_min} kg")
 

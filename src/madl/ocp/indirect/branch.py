@@ -98,25 +98,30 @@ def smallest_singular_value(lu, size: int, iterations: int = 6, seed: int = 0) -
 
 
 class PayloadBranch:
-    """The branch of one extremal of ``spec``'s unbounded TPBVP as the payload changes.
+    """The branch of one extremal of ``spec``'s TPBVP as the payload changes.
 
     Parameters
     ----------
     spec
-        The problem (bounds not imposed); its payload is the start's.
+        The problem; its payload is the start's.
     options
         IndirectOptions (tolerance, compile).
     start
-        A converged indirect solution of ``spec`` (its mesh nodes become the branch's mesh).
+        A converged indirect solution of ``spec`` (its mesh nodes become the branch's mesh). An unbounded
+        one continues the unbounded TPBVP; one with its torques saturated (``saturation_width`` in its
+        solver stats) continues the bounded TPBVP at that smooth-saturation width.
     """
 
     def __init__(self, spec, options, start):
         from madl.ocp.indirect.solver import boundary_functions, nu_guess
         from madl.ocp.indirect.tpbvp import tpbvp_functions
 
-        self.spec = spec.with_bounds(False)
+        width = start.solver_stats.get("saturation_width")
+        bounded = width is not None and spec.bounds is not None
+        self.spec = spec.with_bounds(bounded)
         self.options = options
-        self.fns = tpbvp_functions(self.spec, bounded=False, compile=options.compile)
+        self.s = float(width) if bounded else 1.0
+        self.fns = tpbvp_functions(self.spec, bounded=bounded, compile=options.compile)
         self.bcs = boundary_functions(self.spec)
         lay = self.spec.layout
         self.nx = lay.nx
@@ -164,11 +169,13 @@ class PayloadBranch:
         p = self._p(m)
         n, nx, k, fns, bcs, x0 = self.n, self.nx, self.k, self.fns, self.bcs, self.spec.x0
 
+        s = self.s
+
         def fun(yy):
-            return fns.columns("ode", yy, p, 1.0)
+            return fns.columns("ode", yy, p, s)
 
         def jac_t(yy):
-            return fns.columns("ode_jac", yy, p, 1.0).T.reshape(yy.shape[1], n, n)
+            return fns.columns("ode_jac", yy, p, s).T.reshape(yy.shape[1], n, n)
 
         da = np.zeros((nx, n))
         da[:, :nx] = np.eye(nx)
@@ -283,6 +290,12 @@ class PayloadBranch:
     # ------------------------------------------------------------------ the continuation
     def step(self, ds: float, max_iter: int = 8) -> tuple[BranchPoint | None, str]:
         """One predictor–corrector step of arclength ``ds`` from the last point; (the new point, or None; why)."""
+        try:
+            return self._step(ds, max_iter)
+        except RuntimeError as exc:  # a singular Newton matrix at an iterate (at a fold, J itself is singular)
+            return None, f"the corrector met a singular Newton matrix ({exc})"
+
+    def _step(self, ds: float, max_iter: int) -> tuple[BranchPoint | None, str]:
         start = time.perf_counter()
         last = self.points[-1]
         z0 = self._pack(last.y, last.nu)

@@ -431,11 +431,24 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
         else:
             y = np.vstack([np.interp(t_fine, t, r) for r in y])
         t = t_fine
-    say(f"{options.engine.value} on {t.size} nodes (unbounded)")
-    sol = _run_bvp(spec, fns, bcs, t, y, nu, 1.0, options, warm=guess is not None, refine=options.refine)
-    stages.append(("unbounded", sol.status, sol.niter, sol.x.size, sol.stats))
-    s_final, bounded_used = 1.0, False
-    if sol.success and spec.impose_bounds and spec.bounds is not None:
+    s_final, bounded_used, sol = 1.0, False, None
+    if _saturated_guess(spec, options, guess) and not coarse:
+        # a saturated solution of a nearby problem (e.g. the last payload of a feasible continuation) starts the
+        # bounded TPBVP at the final width at once: its unbounded optimum is far from it (measured, rigid case 1,
+        # from 17.7 kg: the unbounded stage fails from the saturated guess at 19.6-21 kg)
+        s = options.saturation_widths[-1]
+        say(f"{options.engine.value} with smooth saturation width {s:g}·K1, from the saturated guess")
+        bfns = tpbvp_functions(spec, bounded=True, compile=options.compile)
+        warm_sol = _run_bvp(spec, bfns, bcs, t, y, nu, s, options, warm=True, refine=options.refine)
+        stages.append((f"saturation width {s:g} from the saturated guess", warm_sol.status, warm_sol.niter,
+                       warm_sol.x.size, warm_sol.stats))
+        if warm_sol.success:
+            sol, fns, s_final, bounded_used = warm_sol, bfns, s, True
+    if sol is None:
+        say(f"{options.engine.value} on {t.size} nodes (unbounded)")
+        sol = _run_bvp(spec, fns, bcs, t, y, nu, 1.0, options, warm=guess is not None, refine=options.refine)
+        stages.append(("unbounded", sol.status, sol.niter, sol.x.size, sol.stats))
+    if not bounded_used and sol.success and spec.impose_bounds and spec.bounds is not None:
         u = fns.columns("control", sol.y, spec.p, 1.0)
         if float(np.max(torque_ratio(u, sol.y[lay.x_actuated_speeds], spec.bounds))) > 1.0:
             bounded_used = True
@@ -453,6 +466,13 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
     raw = _raw_solution(spec, fns, sol, s_final, bounded_used, stages, seed_note, wall, omega_max, t_fine.size - 1,
                         options, bcs)
     return finish(spec, raw, do_replay=options.replay, compile=options.compile)
+
+
+def _saturated_guess(spec, options: IndirectOptions, guess) -> bool:
+    """The guess is a converged indirect solution of the same robot with its torques saturated at the final width."""
+    return (guess is not None and spec.impose_bounds and spec.bounds is not None and guess.success
+            and guess.method is Method.INDIRECT and guess.x.shape[0] == spec.layout.nx
+            and guess.solver_stats.get("saturation_width") == options.saturation_widths[-1])
 
 
 def _raw_solution(spec, fns, sol: BvpResult, s_final, bounded_used, stages, seed_note, wall, omega_max, n0,

@@ -1,0 +1,98 @@
+"""The feasible MADL by continuation of bounded solves, checked against the NLP and against itself.
+
+Rigid case 1 (seconds): the continuation of bounded minimum-effort solves ends where their branch turns
+vertical in the payload, and the maximum-payload NLP, seeded there with a vanishing effort weight, finds the
+same local maximum. The pieces it rests on are checked on their own: the tangent of a bounded branch
+predicts the next bounded solution (a first-order prediction beats the plain warm start by far), and a
+bounded solve started from a saturated neighbour lands on the solution a cold solve finds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from madl.errors import InputError
+from madl.ocp.indirect import IndirectOptions
+from madl.ocp.indirect.branch import tangent_guess
+from madl.ocp.solve import solve
+from madl.payload import PayloadStatus, max_feasible_payload
+from madl.payload.feasible import FOLD_TAU_M, feasible_by_continuation
+from madl.payload.result import RATIO_TOLERANCE, SearchMethod, SeedRoute
+from tests.ocp.problems import paper_spec
+
+
+@pytest.fixture(scope="module")
+def rigid_bounded():
+    return paper_spec("rigid", bounds=True)
+
+
+@pytest.fixture(scope="module")
+def continued(rigid_bounded):
+    return feasible_by_continuation(rigid_bounded, e=0.1)
+
+
+def test_continuation_ends_at_the_fold_the_nlp_finds(rigid_bounded, continued):
+    res = continued
+    assert res.status is PayloadStatus.BOUND and res.search is SearchMethod.CONTINUATION, res.message
+    end = res.attempts[-1].branch_end
+    assert end is not None and abs(end.tau_m) <= FOLD_TAU_M
+    # the heaviest converged payload is below the fold, and within the search's accuracy of it
+    assert res.payload_max_kg <= end.payload_kg <= res.payload_max_kg + 0.1
+    # every payload it calls feasible is a replayed trajectory inside every envelope
+    for a in res.attempts:
+        if a.allowed:
+            t = a.trajectory
+            assert t.bounds_imposed and t.replay.h <= rigid_bounded.epsilon
+            assert np.all(t.torque_ratio <= 1.0 + RATIO_TOLERANCE)
+    assert res.trajectory.max_torque_ratio == pytest.approx(1.0, abs=1e-6)
+    # a second method: the NLP (payload a variable, effort weight small enough not to trade payload for
+    # effort) from the continuation's last trajectory finds the same local maximum
+    nlp = max_feasible_payload(rigid_bounded.with_payload(res.payload_max_kg), guess=res.trajectory,
+                               effort_weight=1e-6)
+    assert nlp.success, nlp.message
+    assert nlp.nlp_payload_kg == pytest.approx(end.payload_kg, rel=2e-3)
+
+
+def test_bounded_tangent_predicts_the_next_bounded_solution(rigid_bounded, continued):
+    # a saturated solution on the branch, and its neighbour 0.25 kg heavier
+    start = next(a.trajectory for a in reversed(continued.attempts)
+                 if a.allowed and a.payload_kg < 15.0 and a.trajectory.solver_stats.get("saturation_width"))
+    m0 = start.payload_kg
+    opts = IndirectOptions()
+    target = solve(rigid_bounded.with_payload(m0 + 0.25), opts, guess=start)
+    predicted = tangent_guess(rigid_bounded.with_payload(m0), opts, start, m0 + 0.25)
+
+    def error(traj):  # state error against the converged neighbour, on the start's grid
+        ref = np.vstack([np.interp(start.t, target.t, row) for row in target.x])
+        return float(np.max(np.abs(traj.x - ref)))
+
+    assert error(predicted) < 0.2 * error(start)
+
+
+def test_a_saturated_warm_start_lands_on_the_cold_solution(rigid_bounded, continued):
+    start = next(a.trajectory for a in continued.attempts
+                 if a.allowed and a.trajectory.solver_stats.get("saturation_width") and a.payload_kg > 8.0)
+    m = start.payload_kg + 0.2
+    warm = solve(rigid_bounded.with_payload(m), IndirectOptions(), guess=start)
+    cold = solve(rigid_bounded.with_payload(m), IndirectOptions())
+    assert warm.solver_stats["stages"][0]["stage"].endswith("from the saturated guess")
+    assert warm.solver_stats["stages"][0]["status"] == 0
+    assert all("from the saturated guess" not in s["stage"] for s in cold.solver_stats["stages"])
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-5)
+
+
+def test_continuation_input_errors(rigid_bounded):
+    with pytest.raises(InputError, match=r"e = 0: must be a finite number > 0 kg"):
+        feasible_by_continuation(rigid_bounded, e=0)
+    with pytest.raises(InputError, match=r"m_max = 0\.4 kg: must be > m_min = 0\.5 kg"):
+        feasible_by_continuation(rigid_bounded, m_max=0.4)
+    with pytest.raises(InputError, match="needs motor envelopes"):
+        feasible_by_continuation(dataclasses.replace(rigid_bounded, bounds=None, _cache={}))
+
+
+def test_continuation_routes(continued):
+    routes = [a.route for a in continued.attempts]
+    assert routes[0] is SeedRoute.DEFAULT and set(routes[1:]) == {SeedRoute.CONTINUATION}
