@@ -16,7 +16,7 @@ import pytest
 
 from madl.errors import InputError
 from madl.ocp.indirect import IndirectOptions
-from madl.ocp.indirect.branch import tangent_guess
+from madl.ocp.indirect.branch import BranchEndKind, tangent_guess
 from madl.ocp.solve import solve
 from madl.payload import PayloadStatus, max_feasible_payload
 from madl.payload.feasible import FOLD_TAU_M, feasible_by_continuation
@@ -38,7 +38,7 @@ def test_continuation_ends_at_the_fold_the_nlp_finds(rigid_bounded, continued):
     res = continued
     assert res.status is PayloadStatus.BOUND and res.search is SearchMethod.CONTINUATION, res.message
     end = res.attempts[-1].branch_end
-    assert end is not None and abs(end.tau_m) <= FOLD_TAU_M
+    assert end is not None and end.kind is BranchEndKind.FOLD and end.tau_m <= FOLD_TAU_M
     # the heaviest converged payload is below the fold, and within the search's accuracy of it
     assert res.payload_max_kg <= end.payload_kg <= res.payload_max_kg + 0.1
     # every payload it calls feasible is a replayed trajectory inside every envelope

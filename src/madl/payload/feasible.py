@@ -187,7 +187,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
                       f"that)", traj)
     say(f"feasible: following the branch from {m:.4g} kg by pseudo-arclength")
-    point, end, _ = probe(base.with_payload(m), opts, traj, failed_at, first_step_kg=max(h, 1e-3), max_steps=200)
+    point, end, _ = probe(base.with_payload(m), opts, traj, failed_at, first_step_kg=max(h, 1e-3), max_steps=200,
+                          vertical_tau_m=FOLD_TAU_M)
     if end is not None:
         attempts[-1] = dataclasses.replace(attempts[-1], branch_end=end)
     where = (f"{traj.binding_actuator} at {traj.max_torque_ratio:.3f} of its envelope at t = "
@@ -195,12 +196,10 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     # the arclength steps can creep up to the turn without passing it: a tangent with no payload component
     # (and a singular Newton matrix) is the fold itself (measured, rigid case 1: tau_m = 3e-9 at 21.8223 kg, where
     # the NLP of max_feasible_payload with effort weight 1e-6, seeded there, finds 21.8206 kg)
-    at_turn = end is not None and end.kind is BranchEndKind.STALLED and abs(end.tau_m) <= FOLD_TAU_M
-    if end is not None and (end.kind is BranchEndKind.FOLD or at_turn):
-        how = "turns back" if end.kind is BranchEndKind.FOLD else f"turns vertical (tangent's payload component {end.tau_m:.1e})"
-        return result(m, PayloadStatus.BOUND, f"{m:.4g} kg (feasible, continuation of bounded solves): {where}; the "
-                      f"branch of minimum-effort trajectories {how} at {end.payload_kg:.5g} kg, a local maximum of "
-                      f"the payload", traj)
+    if end is not None and end.kind is BranchEndKind.FOLD:
+        return result(m, PayloadStatus.BOUND, f"{m:.4g} kg (feasible, continuation of bounded solves): {where}; "
+                      f"the bounded minimum-effort trajectories end at a fold, a local maximum of the payload: "
+                      f"{end.message}", traj)
     why = end.message if end is not None else (f"pseudo-arclength passes {failed_at:.4g} kg, where the natural "
                                                f"continuation's solve failed")
     return result(m, PayloadStatus.FAILED_SOLVE, f"{m:.4g} kg is feasible ({where}), but the continuation stopped "

@@ -431,7 +431,8 @@ def _fold_payload(points: list[BranchPoint]) -> float:
 
 
 def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_steps: int = 60,
-          min_step: float = 1e-6, time_budget_s: float = 180.0) -> tuple[BranchPoint | None, BranchEnd | None, "PayloadBranch | None"]:
+          min_step: float = 1e-6, time_budget_s: float = 180.0,
+          vertical_tau_m: float | None = None) -> tuple[BranchPoint | None, BranchEnd | None, "PayloadBranch | None"]:
     """Follow the extremal of the converged indirect solution ``start`` (at ``spec``'s payload) towards ``target_kg``.
 
     Pseudo-arclength steps, halved when the corrector fails and grown by 1.3 after a success, until
@@ -440,6 +441,9 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
     tests/payload/test_branches.py): natural continuation stalls at 1.367 kg with 1/128 kg steps; the
     arclength steps shrink to 1e-4 around the turn at 1.3722 kg, where τ_m changes sign and the scaled
     σ_min falls from 2.5e-4 to 4e-6, and then follow the other side of the fold back to lighter payloads.
+    With ``vertical_tau_m``, a point whose tangent's payload component is that small is taken as the fold
+    itself: the steps can creep up to a turn without passing it (measured, the bounded branch of rigid
+    case 1: 200 steps to τ_m = 3e-9 at 21.8223 kg, σ_min 1.6e-9 of its start's, never negative).
     """
     started = time.perf_counter()
     try:
@@ -468,6 +472,14 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
                 return landed, None, branch
             why = f"the branch passes {target_kg:.4g} kg but Newton does not land on it"
             break
+        if vertical_tau_m is not None and 0 <= point.tau_m <= vertical_tau_m:  # at the turn itself
+            sig = branch.sigma_min(point)
+            return None, BranchEnd(
+                BranchEndKind.FOLD, float(point.m), sig, sigma0, float(point.tau_m), steps,
+                time.perf_counter() - started,
+                f"the extremal's branch turns vertical at {point.m:.5g} kg (tangent's payload component "
+                f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of "
+                f"its value at {first.m:.4g} kg): it does not exist at heavier payloads"), branch
         if point.tau_m < 0:  # the payload turned back: a fold
             m_fold = _fold_payload(branch.points)
             near = min(branch.points, key=lambda p: abs(p.m - m_fold))
