@@ -1,6 +1,6 @@
-"""The maximum allowable dynamic load (MADL): touch searches and the feasible NLP."""
+"""The maximum allowable dynamic load (MADL): touch searches, the feasible NLP and the feasible continuation."""
 
-from madl.payload.feasible import WARM_START_IPOPT, max_feasible_payload
+from madl.payload.feasible import WARM_START_IPOPT, feasible_by_continuation, max_feasible_payload
 from madl.payload.result import (RATIO_TOLERANCE, Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod,
                                  SeedRoute)
 from madl.payload.search import (FLEXIBLE_MAX_JUMP_KG, Evaluator, default_max_jump, search_bisection,
@@ -21,5 +21,6 @@ __all__ = [
     "search_two_stage",
     "touch_evaluator",
     "max_feasible_payload",
+    "feasible_by_continuation",
     "WARM_START_IPOPT",
 ]

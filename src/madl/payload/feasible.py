@@ -117,9 +117,10 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     Every payload is an indirect solve with the motor envelopes imposed (smooth saturation), started from
     the last converged one moved along its branch's tangent (:func:`madl.ocp.indirect.branch.tangent_guess`,
     the plain solution when the prediction fails). Each converged solve is replayed: a trajectory that keeps
-    every motor inside its envelope, so its payload is feasible. The step grows by 1.5 after a success, up to
-    0.8 of the last step that failed (a cap relaxed by 1.2 after each success), and is halved after a
-    failure; when it falls below ``e`` the branch is followed by pseudo-arclength
+    every motor inside its envelope, so its payload is feasible. The step grows by 1.5 after a success and
+    is halved after a failure (capping it at 0.8 of the last failed step, relaxed by 1.2 per success, took
+    80 solves and 433 s instead of 74 and 469 s on case 1 at one mode per link, idle: no clear gain, so
+    the simple rule stays); when it falls below ``e`` the branch is followed by pseudo-arclength
     (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where it turns back (a fold)
     the family of minimum-effort trajectories ends: at the fold the feasible set of that family shrinks to
     one trajectory, so the fold is a local maximum of the payload, as the NLP's optimum of
@@ -127,9 +128,9 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     (the fold's own payload is in the last attempt's ``branch_end``); when the branch stalls instead, it is
     ``FAILED_SOLVE`` (a lower bound).
 
-    Measured on paper case 1 (benchmarks/bench_speed.py, feasible-1 and feasible-1-continuation): the NLP
-    crawls (about 0.007 kg per IPOPT iteration of 6 s at one mode per link), while the continuation's
-    solves take a few seconds each.
+    Measured on paper case 1, nonlinear links, one mode per link (``benchmarks/bench_speed.py --only
+    feasible-1-cont``, idle): 21.472 kg, fold located, 74 solves, 469 s, 0.77 GB. The NLP did not finish in
+    25 minutes there: it raises m_p by about 0.007 kg per IPOPT iteration of 6 s.
     """
     from madl.ocp.indirect import IndirectOptions
     from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_guess
@@ -162,7 +163,6 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         return result(None, PayloadStatus.NONE_ALLOWED, f"the bounded solve at {m_min:g} kg did not converge: "
                       f"{traj.message}", traj, failed_at=m_min)
     m, h, failed_at = m_min, step, None
-    cap = math.inf  # 0.8 of the last step that failed, relaxed by 1.2 after each success: no retrying a failed size
     while h >= e and m < m_max:
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
@@ -179,10 +179,9 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         say(f"feasible: {sum(a.n_solves for a in attempts)} solves; last {m_new:.4g} kg "
             f"({'converged' if attempt.allowed else attempt.status.value})")
         if attempt.allowed:
-            cap *= 1.2
-            m, traj, h = m_new, out, min(h * 1.5, cap)
+            m, traj, h = m_new, out, h * 1.5
         else:
-            failed_at, cap, h = m_new, 0.8 * (m_new - m), h * 0.5
+            failed_at, h = m_new, h * 0.5
     if m >= m_max:
         return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
                       f"that)", traj)
