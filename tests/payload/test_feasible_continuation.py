@@ -96,3 +96,30 @@ def test_continuation_input_errors(rigid_bounded):
 def test_continuation_routes(continued):
     routes = [a.route for a in continued.attempts]
     assert routes[0] is SeedRoute.DEFAULT and set(routes[1:]) == {SeedRoute.CONTINUATION}
+
+
+def test_arclength_bridges_a_payload_natural_continuation_cannot_cross(rigid_bounded, continued, monkeypatch):
+    """Natural continuation made to fail across 10 kg: pseudo-arclength carries the search over it."""
+    import sys
+
+    from madl.ocp.result import SolveStatus
+
+    solve_module = sys.modules["madl.ocp.solve"]  # the module (madl.ocp's attribute `solve` is the function)
+    real = solve_module.solve
+
+    def failing(spec, options=None, *, guess=None, **kw):
+        out = real(spec, options, guess=guess, **kw)
+        crossing = guess is not None and guess.payload_kg < 10.0 <= float(spec.payload[0])
+        if crossing and "by pseudo-arclength" not in guess.message:
+            return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED)
+        return out
+
+    monkeypatch.setattr(solve_module, "solve", failing)
+    res = feasible_by_continuation(rigid_bounded, e=0.1)
+    bridges = [a for a in res.attempts if a.route is SeedRoute.ARCLENGTH]
+    assert len(bridges) == 1 and bridges[0].allowed, res.message
+    assert bridges[0].continued_from_kg < 10.0 <= bridges[0].payload_kg
+    # the same fold as without the barrier
+    assert res.status is PayloadStatus.BOUND, res.message
+    assert res.attempts[-1].branch_end.payload_kg == pytest.approx(continued.attempts[-1].branch_end.payload_kg,
+                                                                    rel=1e-4)

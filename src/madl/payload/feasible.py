@@ -106,6 +106,19 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
                          wall, PayloadStatus.BOUND, msg, polished, nlp_payload_kg=nlp.payload_kg)
 
 
+# stretches of the branch a search bridges by pseudo-arclength where natural continuation failed
+MAX_BRIDGES = 10
+
+
+def _guess_at(traj, branch, point):
+    """``traj`` (a converged solution of the branch) moved to the branch point ``point``: a guess for ``solve``."""
+    from scipy.interpolate import CubicSpline
+
+    y = CubicSpline(branch.t, point.y, axis=1)(traj.t)
+    return dataclasses.replace(traj, x=y[: branch.nx], lam=y[branch.nx :],
+                               message=f"{traj.message}; moved to {point.m:g} kg along its branch by pseudo-arclength")
+
+
 # |tau_m| of the unit tangent (scaled) below which a branch point that stops the arclength steps is the fold itself
 FOLD_TAU_M = 1e-6
 
@@ -121,7 +134,10 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     is halved after a failure (capping it at 0.8 of the last failed step, relaxed by 1.2 per success, took
     80 solves and 433 s instead of 74 and 469 s on case 1 at one mode per link, idle: no clear gain, so
     the simple rule stays); when it falls below ``e`` the branch is followed by pseudo-arclength
-    (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where it turns back (a fold)
+    (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where the branch gets there,
+    a bounded solve from its point (route ``arclength``) continues the search, at most ``MAX_BRIDGES``
+    times (measured: linear links, one mode per link, natural continuation fails from 0.625 kg at 0.8125 kg,
+    and pseudo-arclength passes it). Where it turns back (a fold)
     the family of minimum-effort trajectories ends: at the fold the feasible set of that family shrinks to
     one trajectory, so the fold is a local maximum of the payload, as the NLP's optimum of
     :func:`max_feasible_payload` is. The result is then ``BOUND``, its payload the heaviest converged one
@@ -162,8 +178,26 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if not attempts[0].allowed:
         return result(None, PayloadStatus.NONE_ALLOWED, f"the bounded solve at {m_min:g} kg did not converge: "
                       f"{traj.message}", traj, failed_at=m_min)
-    m, h, failed_at = m_min, step, None
-    while h >= e and m < m_max:
+    m, h, failed_at, end, bridges = m_min, step, None, None, 0
+    while m < m_max:
+        if h < e:
+            # natural continuation failed down to e: follow the branch by pseudo-arclength to the payload that
+            # failed; where it gets there, the bounded solve from its point goes on, else the branch ends here
+            say(f"feasible: following the branch from {m:.4g} kg by pseudo-arclength")
+            t0 = time.perf_counter()
+            point, end, branch = probe(base.with_payload(m), opts, traj, failed_at, first_step_kg=max(h, 1e-3),
+                                       max_steps=200, vertical_tau_m=FOLD_TAU_M)
+            if point is None or bridges >= MAX_BRIDGES:
+                break
+            bridges += 1
+            out = solve(base.with_payload(failed_at), opts, guess=_guess_at(traj, branch, point),
+                        raise_on_failure=False)
+            attempts.append(Attempt.of(failed_at, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
+                                       continued_from_kg=m, model=model))
+            if not attempts[-1].allowed:
+                break
+            m, traj, h = failed_at, out, 2 * e
+            continue
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
         try:
@@ -185,9 +219,6 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if m >= m_max:
         return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
                       f"that)", traj)
-    say(f"feasible: following the branch from {m:.4g} kg by pseudo-arclength")
-    point, end, _ = probe(base.with_payload(m), opts, traj, failed_at, first_step_kg=max(h, 1e-3), max_steps=200,
-                          vertical_tau_m=FOLD_TAU_M)
     if end is not None:
         attempts[-1] = dataclasses.replace(attempts[-1], branch_end=end)
     where = (f"{traj.binding_actuator} at {traj.max_torque_ratio:.3f} of its envelope at t = "
@@ -199,8 +230,9 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         return result(m, PayloadStatus.BOUND, f"{m:.4g} kg (feasible, continuation of bounded solves): {where}; "
                       f"the bounded minimum-effort trajectories end at a fold, a local maximum of the payload: "
                       f"{end.message}", traj)
-    why = end.message if end is not None else (f"pseudo-arclength passes {failed_at:.4g} kg, where the natural "
-                                               f"continuation's solve failed")
+    why = end.message if end is not None else (f"pseudo-arclength reached {failed_at:.4g} kg, but the bounded solve "
+                                               f"from its point failed" if bridges < MAX_BRIDGES else
+                                               f"{MAX_BRIDGES} stretches were bridged by pseudo-arclength already")
     return result(m, PayloadStatus.FAILED_SOLVE, f"{m:.4g} kg is feasible ({where}), but the continuation stopped "
                   f"below {failed_at:.4g} kg without a located fold: {why}. A lower bound of the feasible MADL",
                   traj, failed_at=failed_at)
