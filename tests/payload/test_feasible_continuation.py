@@ -85,9 +85,9 @@ def test_a_saturated_warm_start_lands_on_the_cold_solution(rigid_bounded, contin
 
 
 def test_continuation_input_errors(rigid_bounded):
-    with pytest.raises(InputError, match=r"e = 0: must be a finite number > 0 kg"):
+    with pytest.raises(InputError, match=r"e \(--accuracy\) = 0: must be a finite number > 0 kg"):
         feasible_by_continuation(rigid_bounded, e=0)
-    with pytest.raises(InputError, match=r"m_max = 0\.4 kg: must be > m_min = 0\.5 kg"):
+    with pytest.raises(InputError, match=r"m_max \(--m-max\) = 0\.4 kg: must be > m_min \(--m-min\) = 0\.5 kg"):
         feasible_by_continuation(rigid_bounded, m_max=0.4)
     with pytest.raises(InputError, match="needs motor envelopes"):
         feasible_by_continuation(dataclasses.replace(rigid_bounded, bounds=None, _cache={}))

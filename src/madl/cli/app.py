@@ -21,8 +21,9 @@ from rich.table import Table
 from rich.text import Text
 
 from madl.cli.common import (AvoidChoice, CompileOption, FeasibleSearch, FigureFormatOption, ForceOption, JsonOption,
-                             LinkModelOption, ModesOption, TouchSearch, apply_avoid, err, fail, figure_formats, folder_config, load_model,
-                             out, out_path, parse_link_models, say, say_error, trajectory_table, with_modes)
+                             LinkModelOption, ModesOption, TouchSearch, apply_avoid, err, fail, figure_formats,
+                             folder_config, load_model, out, out_path, parse_link_models, say, say_error,
+                             trajectory_table, with_modes)
 from madl.cli.guard import close_out, open_out
 from madl.cli.studies import STUDIES, compare_table, print_obstacle_study, print_vibration_study
 from madl.cli.sweep import check_starts, is_sweep_folder, payload_starts, show_sweep, starts_table, sweep_command
@@ -336,8 +337,8 @@ def payload(
                                   help="trajectory solver of the touch searches"),
     feasible_search: Optional[FeasibleSearch] = typer.Option(
         None, "--feasible-search", case_sensitive=False,
-        help="feasible: nlp (the default: one NLP, the payload a variable) or continuation (bounded indirect solves from --m-min "
-             "to the fold of their branch; much faster on flexible links)"),
+        help="feasible: nlp (the default: one NLP, the payload a variable) or continuation (bounded indirect "
+             "solves from --m-min to the fold of their branch; much faster on flexible links)"),
     link_model: LinkModelOption = None,
     modes: ModesOption = None,
     m_min: float = typer.Option(0.5, "--m-min", help="smallest payload tried [kg] (the paper's mp_min)"),

@@ -110,15 +110,6 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
 MAX_BRIDGES = 10
 
 
-def _guess_at(traj, branch, point):
-    """``traj`` (a converged solution of the branch) moved to the branch point ``point``: a guess for ``solve``."""
-    from scipy.interpolate import CubicSpline
-
-    y = CubicSpline(branch.t, point.y, axis=1)(traj.t)
-    return dataclasses.replace(traj, x=y[: branch.nx], lam=y[branch.nx :],
-                               message=f"{traj.message}; moved to {point.m:g} kg along its branch by pseudo-arclength")
-
-
 # |tau_m| of the unit tangent (scaled) below which a branch point that stops the arclength steps is the fold itself
 FOLD_TAU_M = 1e-6
 
@@ -157,11 +148,12 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if spec.avoidance is not None and not spec.potential_active:
         raise InputError("task.avoidance.method = constraint: the continuation's solves are indirect and cannot "
                          "impose hard clearance constraints; use the feasible NLP (--feasible-search nlp)")
-    for name, value in (("m_min", m_min), ("step", step), ("e", e), ("m_max", m_max)):
+    for name, value in (("m_min (--m-min)", m_min), ("step (--step)", step), ("e (--accuracy)", e),
+                        ("m_max (--m-max)", m_max)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise InputError(f"{name} = {value!r}: must be a finite number > 0 kg")
     if not m_max > m_min:
-        raise InputError(f"m_max = {m_max} kg: must be > m_min = {m_min} kg")
+        raise InputError(f"m_max (--m-max) = {m_max} kg: must be > m_min (--m-min) = {m_min} kg")
     opts = options or IndirectOptions()
     say = progress or (lambda text: None)
     base = spec.with_bounds(True)
@@ -190,7 +182,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             if point is None or bridges >= MAX_BRIDGES:
                 break
             bridges += 1
-            out = solve(base.with_payload(failed_at), opts, guess=_guess_at(traj, branch, point),
+            out = solve(base.with_payload(failed_at), opts, guess=branch.guess_at(point, traj),
                         raise_on_failure=False)
             attempts.append(Attempt.of(failed_at, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
                                        continued_from_kg=m, model=model))

@@ -363,6 +363,16 @@ class PayloadBranch:
                   permc_spec="NATURAL", diag_pivot_thresh=1.0)
         return smallest_singular_value(lu, self.N)
 
+    def guess_at(self, point: BranchPoint, like):
+        """The Trajectory ``like`` (a solution on this branch) with its states and costates those of ``point``:
+        a ``guess=`` for a solve at ``point.m``."""
+        from scipy.interpolate import CubicSpline
+
+        y = CubicSpline(self.t, point.y, axis=1)(like.t)
+        return dataclasses.replace(like, x=y[: self.nx], lam=y[self.nx :],
+                                   message=f"{like.message}; moved to {point.m:g} kg along its branch by "
+                                           f"pseudo-arclength")
+
     def result_of(self, point: BranchPoint) -> BvpResult:
         """The point as a BvpResult (for madl.ocp.indirect.solver's trajectory assembly)."""
         fun = self._funs(point.m)[0]

@@ -432,7 +432,7 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
             y = np.vstack([np.interp(t_fine, t, r) for r in y])
         t = t_fine
     s_final, bounded_used, sol = 1.0, False, None
-    if _saturated_guess(spec, options, guess) and not coarse:
+    if _saturated_guess(spec, options, guess):  # (a guess means no coarse stage)
         # a saturated solution of a nearby problem (e.g. the last payload of a feasible continuation) starts the
         # bounded TPBVP at the final width at once: its unbounded optimum is far from it (measured, rigid case 1,
         # from 17.7 kg: the unbounded stage fails from the saturated guess at 19.6-21 kg)
