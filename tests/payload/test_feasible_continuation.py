@@ -17,6 +17,7 @@ import pytest
 from madl.errors import InputError
 from madl.ocp.indirect import IndirectOptions
 from madl.ocp.indirect.branch import BranchEndKind, tangent_guess
+from madl.ocp.result import SolveStatus
 from madl.ocp.solve import solve
 from madl.payload import PayloadStatus, max_feasible_payload
 from madl.payload.feasible import FOLD_TAU_M, feasible_by_continuation
@@ -82,6 +83,21 @@ def test_a_saturated_warm_start_lands_on_the_cold_solution(rigid_bounded, contin
     assert warm.solver_stats["stages"][0]["status"] == 0
     assert all("from the saturated guess" not in s["stage"] for s in cold.solver_stats["stages"])
     assert warm.cost == pytest.approx(cold.cost, rel=1e-5)
+
+
+def test_saturated_fallback_is_the_cold_route_and_can_be_switched_off(rigid_bounded, continued):
+    # far beyond the fold (21.8 kg), the bounded solve from a saturated guess fails; with the fallback the solver
+    # then takes the cold route from that guess (unbounded first), without it the failure is reported at once
+    start = next(a.trajectory for a in continued.attempts
+                 if a.allowed and a.trajectory.solver_stats.get("saturation_width") and a.payload_kg > 8.0)
+    far = rigid_bounded.with_payload(40.0)
+    on = solve(far, IndirectOptions(), guess=start, raise_on_failure=False)
+    off = solve(far, IndirectOptions(saturated_fallback=False), guess=start, raise_on_failure=False)
+    assert not on.success and not off.success
+    assert [s["stage"] for s in off.solver_stats["stages"]] == ["saturation width 0.001 from the saturated guess"]
+    assert [s["stage"] for s in on.solver_stats["stages"]][:2] == ["saturation width 0.001 from the saturated guess",
+                                                                    "unbounded"]
+    assert off.status is SolveStatus.NOT_CONVERGED and "did not converge" in off.message, off.message
 
 
 def test_continuation_input_errors(rigid_bounded):

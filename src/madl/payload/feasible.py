@@ -119,8 +119,9 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     """The feasible MADL by continuation: bounded minimum-effort solves, heavier and heavier, to where they end.
 
     Every payload is an indirect solve with the motor envelopes imposed (smooth saturation), started from
-    the last converged one moved along its branch's tangent (:func:`madl.ocp.indirect.branch.tangent_guess`,
-    the plain solution when the prediction fails). Each converged solve is replayed: a trajectory that keeps
+    the last converged one moved along its branch's tangent (:func:`madl.ocp.indirect.branch.tangent_guess`;
+    below saturation also the plain solution when the prediction fails, where it helps: from 0.5 to 6.8 kg
+    on case 1 it converged 5 times where the prediction had failed, and above never). Each converged solve is replayed: a trajectory that keeps
     every motor inside its envelope, so its payload is feasible. The step grows by 1.5 after a success and
     is halved after a failure (capping it at 0.8 of the last failed step, relaxed by 1.2 per success, took
     80 solves and 433 s instead of 74 and 469 s on case 1 at one mode per link, idle: no clear gain, so
@@ -154,7 +155,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             raise InputError(f"{name} = {value!r}: must be a finite number > 0 kg")
     if not m_max > m_min:
         raise InputError(f"m_max (--m-max) = {m_max} kg: must be > m_min (--m-min) = {m_min} kg")
-    opts = options or IndirectOptions()
+    # a failed step is halved at once: the cold route from a saturated guess (unbounded first) never rescued one
+    opts = dataclasses.replace(options or IndirectOptions(), saturated_fallback=False)
     say = progress or (lambda text: None)
     base = spec.with_bounds(True)
     model = spec.model
@@ -197,7 +199,10 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         except RuntimeError:  # no tangent (singular Newton matrix): the plain solution
             guess = traj
         out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 1
-        if not out.success and guess is not traj:
+        if not out.success and guess is not traj and traj.solver_stats.get("saturation_width") is None:
+            # the plain solution as a second start, only below saturation: from a saturated start it never
+            # converged where the prediction had failed (case 1, one mode per link: 20 of 20, and 0 of 4 from
+            # 13 kg with steps of 0.3-1.4 kg that the prediction passed)
             out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 2
         attempt = Attempt.of(m_new, out, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=time.perf_counter() - t0,
                              continued_from_kg=m, model=model)

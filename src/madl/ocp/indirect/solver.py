@@ -114,6 +114,11 @@ class IndirectOptions:
         Fractions of the obstacle potential's η solved first, each seeding the next.
     refine
         Refine the mesh where the residual exceeds ``tol`` (False: the frequency-sized mesh only).
+    saturated_fallback
+        When the bounded solve from a saturated guess (at the final width) fails, take the route of a cold
+        bounded solve from the same guess: unbounded, then every width. False: fail at once. A payload
+        continuation sets it False: on paper case 1 (nonlinear links, one mode per link, 8-21 kg) that route
+        never converged where the first had failed (20 of 20), and it doubled the cost of each failed step.
     """
 
     tol: float = 1e-4
@@ -132,6 +137,7 @@ class IndirectOptions:
     eta_continuation: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3)
     max_iter: int = 30
     refine: bool = True
+    saturated_fallback: bool = True
 
     def __post_init__(self):
         _check_options(
@@ -442,7 +448,7 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
         warm_sol = _run_bvp(spec, bfns, bcs, t, y, nu, s, options, warm=True, refine=options.refine)
         stages.append((f"saturation width {s:g} from the saturated guess", warm_sol.status, warm_sol.niter,
                        warm_sol.x.size, warm_sol.stats))
-        if warm_sol.success:
+        if warm_sol.success or not options.saturated_fallback:
             sol, fns, s_final, bounded_used = warm_sol, bfns, s, True
     if sol is None:
         say(f"{options.engine.value} on {t.size} nodes (unbounded)")
