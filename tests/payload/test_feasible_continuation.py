@@ -38,7 +38,7 @@ def continued(rigid_bounded):
 def test_continuation_ends_at_the_fold_the_nlp_finds(rigid_bounded, continued):
     res = continued
     assert res.status is PayloadStatus.BOUND and res.search is SearchMethod.CONTINUATION, res.message
-    end = res.attempts[-1].branch_end
+    end = next(a.branch_end for a in reversed(res.attempts) if a.branch_end)
     assert end is not None and end.kind is BranchEndKind.FOLD and end.tau_m <= FOLD_TAU_M
     # the heaviest converged payload is below the fold, and within the search's accuracy of it
     assert res.payload_max_kg <= end.payload_kg <= res.payload_max_kg + 0.1
@@ -111,7 +111,11 @@ def test_continuation_input_errors(rigid_bounded):
 
 def test_continuation_routes(continued):
     routes = [a.route for a in continued.attempts]
-    assert routes[0] is SeedRoute.DEFAULT and set(routes[1:]) == {SeedRoute.CONTINUATION}
+    assert routes[0] is SeedRoute.DEFAULT and SeedRoute.CONTINUATION in routes
+    # steps from a saturated neighbour are solved on its mesh; the reported one, when its mesh was not
+    # refined enough, is solved again with the mesh refined (the last attempt, route polish)
+    assert set(routes[1:-1]) == {SeedRoute.CONTINUATION} and routes[-1] in (SeedRoute.CONTINUATION, SeedRoute.POLISH)
+    assert continued.trajectory.collocation_residual <= IndirectOptions().tol
 
 
 def test_arclength_bridges_a_payload_natural_continuation_cannot_cross(rigid_bounded, continued, monkeypatch):
@@ -137,5 +141,5 @@ def test_arclength_bridges_a_payload_natural_continuation_cannot_cross(rigid_bou
     assert bridges[0].continued_from_kg < 10.0 <= bridges[0].payload_kg
     # the same fold as without the barrier
     assert res.status is PayloadStatus.BOUND, res.message
-    assert res.attempts[-1].branch_end.payload_kg == pytest.approx(continued.attempts[-1].branch_end.payload_kg,
+    assert next(a.branch_end for a in reversed(res.attempts) if a.branch_end).payload_kg == pytest.approx(next(a.branch_end for a in reversed(continued.attempts) if a.branch_end).payload_kg,
                                                                     rel=1e-4)

@@ -142,6 +142,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     """
     from madl.ocp.indirect import IndirectOptions
     from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_guess
+    from madl.ocp.result import SolveStatus
     from madl.ocp.solve import solve
 
     if spec.bounds is None:
@@ -172,7 +173,17 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if not attempts[0].allowed:
         return result(None, PayloadStatus.NONE_ALLOWED, f"the bounded solve at {m_min:g} kg did not converge: "
                       f"{traj.message}", traj, failed_at=m_min)
-    m, h, failed_at, end, bridges = m_min, step, None, None, 0
+    unrefined = dataclasses.replace(opts, refine=False)
+
+    def bounded_step(m_new, guess):
+        # from a saturated neighbour, on its mesh: refined only when the replay says the mesh is too coarse
+        # (measured, case 1, one mode per link: 4-6 refinements a step otherwise, 195 s of solves against 150 s)
+        out = solve(base.with_payload(m_new), unrefined, guess=guess, raise_on_failure=False)
+        if out.status is SolveStatus.REPLAY_MISS:
+            return solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
+        return out, 1
+
+    m, h, failed_at, end, bridges, polish_note = m_min, step, None, None, 0, ""
     while m < m_max:
         if h < e:
             # natural continuation failed down to e: follow the branch by pseudo-arclength to the payload that
@@ -194,16 +205,26 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             continue
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
-        try:
-            guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
-        except RuntimeError:  # no tangent (singular Newton matrix): the plain solution
-            guess = traj
-        out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 1
-        if not out.success and guess is not traj and traj.solver_stats.get("saturation_width") is None:
-            # the plain solution as a second start, only below saturation: from a saturated start it never
-            # converged where the prediction had failed (case 1, one mode per link: 20 of 20, and 0 of 4 from
-            # 13 kg with steps of 0.3-1.4 kg that the prediction passed)
-            out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 2
+        if traj.solver_stats.get("saturation_width") is None:
+            # below saturation the plain solution first, then the tangent's prediction: measured on case 1 (one
+            # mode per link, 0.5-6.8 kg, steps of 0.5-2.5 kg) the plain one converged 5 times where the
+            # prediction had failed, the prediction once where the plain one failed
+            out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 1
+            if not out.success:
+                try:
+                    guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
+                    out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
+                except RuntimeError:  # no tangent (singular Newton matrix)
+                    pass
+        else:
+            # from a saturated start only the prediction: the plain solution never converged where the
+            # prediction had failed (case 1, one mode per link: 20 of 20, and 0 of 4 from 13 kg with steps of
+            # 0.3-1.4 kg that the prediction passed)
+            try:
+                guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
+            except RuntimeError:  # no tangent (singular Newton matrix): the plain solution
+                guess = traj
+            out, n = bounded_step(m_new, guess)
         attempt = Attempt.of(m_new, out, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=time.perf_counter() - t0,
                              continued_from_kg=m, model=model)
         attempts.append(attempt)
@@ -213,11 +234,24 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             m, traj, h = m_new, out, h * 1.5
         else:
             failed_at, h = m_new, h * 0.5
-    if m >= m_max:
-        return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
-                      f"that)", traj)
     if end is not None:
         attempts[-1] = dataclasses.replace(attempts[-1], branch_end=end)
+    if traj.collocation_residual > opts.tol:
+        # the reported trajectory meets the solver's tolerance between its points: solved again with the mesh refined
+        say(f"feasible: refining the mesh of the {m:.4g} kg solution")
+        t0 = time.perf_counter()
+        refined = solve(base.with_payload(m), opts, guess=traj, raise_on_failure=False)
+        attempts.append(Attempt.of(m, refined, SeedRoute.POLISH, solve_time_s=time.perf_counter() - t0,
+                                   continued_from_kg=m, model=model))
+        if attempts[-1].allowed:
+            traj = refined
+        else:
+            polish_note = (f"; solved again on a refined mesh it ended {refined.status.value} ({refined.message}), so the "
+                           f"trajectory is on its own mesh (max residual {traj.collocation_residual:.2g} > "
+                           f"tol {opts.tol:g}), replayed with h = {traj.replay.h:.2g}")
+    if m >= m_max:
+        return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
+                      f"that){polish_note}", traj)
     where = (f"{traj.binding_actuator} at {traj.max_torque_ratio:.3f} of its envelope at t = "
              f"{traj.binding_time_s:.3f} s")
     # the arclength steps can creep up to the turn without passing it: a tangent with no payload component
@@ -226,10 +260,11 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if end is not None and end.kind is BranchEndKind.FOLD:
         return result(m, PayloadStatus.BOUND, f"{m:.4g} kg (feasible, continuation of bounded solves): {where}; "
                       f"the bounded minimum-effort trajectories end at a fold, a local maximum of the payload: "
-                      f"{end.message}", traj)
+                      f"{end.message}{polish_note}", traj)
     why = end.message if end is not None else (f"pseudo-arclength reached {failed_at:.4g} kg, but the bounded solve "
                                                f"from its point failed" if bridges < MAX_BRIDGES else
                                                f"{MAX_BRIDGES} stretches were bridged by pseudo-arclength already")
     return result(m, PayloadStatus.FAILED_SOLVE, f"{m:.4g} kg is feasible ({where}), but the continuation stopped "
-                  f"below {failed_at:.4g} kg without a located fold: {why}. A lower bound of the feasible MADL",
+                  f"below {failed_at:.4g} kg without a located fold: {why}. A lower bound of the feasible "
+                  f"MADL{polish_note}",
                   traj, failed_at=failed_at)

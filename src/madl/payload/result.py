@@ -59,7 +59,7 @@ class SeedRoute(enum.Enum):
     ARCLENGTH = "arclength"  # pseudo-arclength continuation of the extremal, after natural continuation failed
     OTHER_EXTREMAL = "other_extremal"  # the direct solver from the straight line, then the indirect one from it
     NLP = "nlp"  # the feasible NLP, m_p a variable
-    POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload
+    POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload, or the continuation's last one on a refined mesh
 
 
 @dataclass(frozen=True)
