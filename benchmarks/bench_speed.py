@@ -53,11 +53,12 @@ PROBLEMS = {
     # the same criterion by continuation of bounded indirect solves to their branch's fold (--feasible-search)
     "feasible-1-cont": ("feasible-cont", "nonlinear", 1, 120.0),
     "feasible-2-cont": ("feasible-cont", "nonlinear", 2, 600.0),
+    "feasible-2-kv-cont": ("feasible-cont", "nonlinear", 2, 600.0),
     "feasible-2": ("feasible", "nonlinear", 2, 600.0),
     "compile-2": ("compile", "nonlinear", 2, 60.0),
 }
 DEFAULT = ["solve-rigid", "solve-1", "solve-2", "touch-1", "compile-2"]
-KELVIN_VOIGT_S = {"touch-2-kv": 1.2e-4}  # arm.links[*].kelvin_voigt of a problem (0 when not listed)
+KELVIN_VOIGT_S = {"touch-2-kv": 1.2e-4, "feasible-2-kv-cont": 1.2e-4}  # arm.links[*].kelvin_voigt of a problem (0 when not listed)
 
 
 def _spec(link_model: str, modes: int, *, payload: float = 0.5, impose_bounds: bool = False,

@@ -46,6 +46,38 @@ def test_compare_rigid_and_linear_links(tmp_path):
     assert sorted(summary["payload_tables"]) == ["payload_attempts-touch-linear.csv", "payload_attempts-touch-rigid.csv"]
 
 
+def test_compare_feasible_by_continuation_reaches_the_bang_bang_maximum(tmp_path):
+    from tests.cli.test_payload_cli import _bang_bang_max_payload
+
+    cfg = tmp_path / "link.json"
+    cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0)))
+    out = tmp_path / "cmp"
+    res = runner.invoke(app, ["compare", str(cfg), "--link-models", "rigid", "--accuracy", "0.02", "--feasible",
+                              "--feasible-search", "continuation", "--no-compile", "--json", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    row = json.loads(res.stdout)["rows"][0]
+    m_star = _bang_bang_max_payload(20.0, 1.0, 1.0, 1.0, rod_inertia=3.0 / 3)  # closed form, 3.99166 kg
+    assert row["feasible_search"] == "continuation" and row["feasible_status"] == "bound", row["feasible_message"]
+    assert m_star - 0.02 <= row["feasible_kg"] <= m_star  # the fold within the search's accuracy e = 0.02
+    assert row["touch_kg"] < row["feasible_kg"]
+    assert (out / "feasible-rigid" / "summary.json").is_file()
+    table = read_timeseries(out / "payload_attempts-feasible-rigid.csv")
+    assert abs(table["payload"][table["allowed"] == 1.0].max() - row["feasible_kg"]) < 1e-12
+
+
+def test_feasible_search_of_compare_and_run_usage_errors(tmp_path):
+    cfg = tmp_path / "link.json"
+    cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0)))
+    res = runner.invoke(app, ["compare", str(cfg), "--feasible-search", "continuation"])
+    assert res.exit_code == 1 and "add --feasible" in res.output
+    res = runner.invoke(app, ["run", "paper-case2", "--feasible-search", "continuation"])
+    assert res.exit_code == 1 and "paper-case2" in res.output and "--feasible-search" in res.output
+    res = runner.invoke(app, ["run", "paper-case1", "--feasible", "none", "--feasible-search", "continuation"])
+    assert res.exit_code == 1 and "--feasible none" in res.output
+    res = runner.invoke(app, ["compare", str(cfg), "--feasible", "--feasible-search", "bisection"])
+    assert res.exit_code == 2 and "bisection" in res.output
+
+
 def test_figures_in_svg_and_pdf_on_request(tmp_path):
     cfg = tmp_path / "link.json"
     cfg.write_text(json.dumps(link_dict(theta=1.0, tf=1.0, stall=20.0, slope=1.0)))
@@ -124,3 +156,14 @@ def test_solve_with_obstacles_reports_clearance_and_refuses_constraints_for_indi
     assert res.exit_code == 1 and "belong to the direct solver" in " ".join(res.stderr.split())
     res = runner.invoke(app, ["solve", "paper-case1", "--link-model", "rigid", "--avoid", "potential"])
     assert res.exit_code == 2 and "no [[obstacles]]" in res.output
+
+
+def test_compare_table_says_which_feasible_search_and_when_it_is_a_lower_bound():
+    from madl.cli.studies import _feasible_cell
+
+    assert _feasible_cell({"feasible_kg": None}) == "—"  # not asked for
+    assert _feasible_cell({"feasible_kg": 24.3, "feasible_status": "bound", "feasible_search": "nlp"}) == "24.3"
+    assert (_feasible_cell({"feasible_kg": 5.229, "feasible_status": "failed_solve", "feasible_search": "continuation"})
+            == "≥ 5.229 (continuation)")
+    assert _feasible_cell({"feasible_kg": None, "feasible_status": "nlp_failed", "feasible_search": "nlp"}) == \
+        "none (nlp_failed)"

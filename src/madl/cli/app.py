@@ -427,6 +427,10 @@ def compare(
     config: str = typer.Argument(..., help="config file or bundled example name"),
     link_models: str = typer.Option("rigid,linear,nonlinear", "--link-models", help="comma-separated link models"),
     feasible: bool = typer.Option(False, "--feasible/--no-feasible", help="also the feasible MADL (one direct NLP per model; slow for flexible links)"),
+    feasible_search: FeasibleSearch = typer.Option(
+        FeasibleSearch.NLP, "--feasible-search", case_sensitive=False,
+        help="with --feasible: nlp (one NLP, the payload a variable) or continuation (bounded indirect solves to "
+             "the fold of their branch; much faster on flexible links)"),
     accuracy: float = typer.Option(0.1, "--accuracy", help="accuracy e of the touch MADL [kg]"),
     modes: ModesOption = None,
     compile_: CompileOption = True,
@@ -444,11 +448,14 @@ def compare(
 
     formats = figure_formats(figure_format)
     models = parse_link_models(link_models)
+    if feasible_search is FeasibleSearch.CONTINUATION and not feasible:
+        fail(InputError("--feasible-search continuation: a search of the feasible MADL; add --feasible"))
     try:
         cfg = with_modes(load_config(config), modes)
         folder = open_out(out_dir, "compare", force)
         with err.status("comparing …") as status:
             rows = compare_link_models(cfg, models, feasible=feasible, e=accuracy, compile=compile_,
+                                       feasible_search=SearchMethod(feasible_search.value),
                                        progress=lambda text: status.update(text + " …"))
         summary = {"config": cfg.name, "rows": [r.summary() for r in rows]}
         if out_dir is not None:
@@ -555,6 +562,10 @@ def run(
         None, "--link-models", help="comma-separated link models (default: rigid,linear,nonlinear for cases 1 and 3; linear,nonlinear for case 2)"),
     modes: ModesOption = None,
     feasible: str = typer.Option("rigid", "--feasible", help="case 1: link models that also get the feasible MADL (comma-separated, 'all' or 'none')"),
+    feasible_search: FeasibleSearch = typer.Option(
+        FeasibleSearch.NLP, "--feasible-search", case_sensitive=False,
+        help="case 1: the feasible MADL's search, nlp (one NLP, the payload a variable) or continuation (bounded "
+             "indirect solves to the fold of their branch; much faster on flexible links)"),
     accuracy: float = typer.Option(0.1, "--accuracy", help="cases 1 and 3: accuracy e of the touch MADL [kg] (the paper's e = 0.1)"),
     after: float = typer.Option(0.5, "--after", help="case 2: length of the free response after tf for the residual vibration [s]"),
     sweep: bool = typer.Option(True, "--sweep/--no-sweep", help="case 3: also the rigid MADL over eta, rho0 and both base readings"),
@@ -598,6 +609,9 @@ def run(
     if not np.isfinite(after) or after <= 0:
         raise typer.BadParameter(f"{after} s: must be > 0", param_hint="--after")
     feas = list(models) if feasible == "all" else [] if feasible == "none" else parse_link_models(feasible, "--feasible")
+    if feasible_search is FeasibleSearch.CONTINUATION and (study != "paper-case1" or not feas):
+        fail(InputError(f"--feasible-search continuation: the search of case 1's feasible MADL (madl run paper-case1 "
+                        f"with --feasible other than none); here: {study}, --feasible {feasible}"))
     if study in ("flexibility", "payload-time"):
         from madl.cli.sweep import run_sweep_study
 
@@ -622,7 +636,8 @@ def run(
             else:
                 from madl.studies import compare_link_models
 
-                rows = compare_link_models(cfg, models, feasible=feas, e=accuracy, compile=compile_, progress=progress)
+                rows = compare_link_models(cfg, models, feasible=feas, e=accuracy, compile=compile_,
+                                           feasible_search=SearchMethod(feasible_search.value), progress=progress)
                 summary = {"config": cfg.name, "study": STUDIES[study],
                            "modes_per_link": [link.modes for link in cfg.arm.links],
                            "rows": [r.summary() for r in rows]}

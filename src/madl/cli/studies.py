@@ -25,6 +25,18 @@ def _fmt(v, spec=".4g"):
     return "—" if v is None else format(v, spec)
 
 
+def _feasible_cell(r: dict) -> str:
+    """The feasible MADL, its search when it is the continuation, and '≥' when it is a lower bound only."""
+    if r.get("feasible_kg") is None:
+        return "—" if r.get("feasible_status") is None else f"none ({r['feasible_status']})"
+    text = _fmt(r["feasible_kg"])
+    if r.get("feasible_status") == "failed_solve":
+        text = f"≥ {text}"
+    if r.get("feasible_search") == "continuation":
+        text += " (continuation)"
+    return text
+
+
 def compare_table(summary: dict, title: str) -> Table:
     table = Table("link model", "touch MADL [kg]", "binding", "cost at MADL", "peak ratio", "peak tip defl. [mm]",
                   "feasible MADL [kg]", "extremal", "solves", "time [s]", title=title)
@@ -38,7 +50,7 @@ def compare_table(summary: dict, title: str) -> Table:
         table.add_row(r["link_model"], _fmt(r["touch_kg"]), binding, _fmt(r["cost_at_touch"]),
                       _fmt(r["peak_torque_ratio"], ".3f"),
                       _fmt(None if r["peak_tip_deflection_m"] is None else 1e3 * r["peak_tip_deflection_m"], ".3g"),
-                      _fmt(r["feasible_kg"]), r.get("touch_extremal") or "—", str(r["touch_solves"]),
+                      _feasible_cell(r), r.get("touch_extremal") or "—", str(r["touch_solves"]),
                       f"{r['touch_time_s']:.1f}")
     return table
 

@@ -118,13 +118,15 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
                              m_max: float = 200.0, progress=None) -> PayloadResult:
     """The feasible MADL by continuation: bounded minimum-effort solves, heavier and heavier, to where they end.
 
-    Every payload is an indirect solve with the motor envelopes imposed (smooth saturation), started from
-    the last converged one moved along its branch's tangent (:func:`madl.ocp.indirect.branch.tangent_guess`;
-    below saturation also the plain solution when the prediction fails, where it helps: from 0.5 to 6.8 kg
-    on case 1 it converged 5 times where the prediction had failed, and above never). Each converged solve is replayed: a trajectory that keeps
-    every motor inside its envelope, so its payload is feasible. The step grows by 1.5 after a success and
-    is halved after a failure (capping it at 0.8 of the last failed step, relaxed by 1.2 per success, took
-    80 solves and 433 s instead of 74 and 469 s on case 1 at one mode per link, idle: no clear gain, so
+    Every payload is an indirect solve with the motor envelopes imposed (smooth saturation). Below
+    saturation it starts from the last converged one, then from that one moved along its branch's tangent
+    (:func:`madl.ocp.indirect.branch.tangent_guess`); from a saturated one only from the prediction, on the
+    last one's mesh, refined only when the replay misses. Each converged solve is replayed: a trajectory
+    that keeps every motor inside its envelope, so its payload is feasible; the reported one is solved
+    again on a refined mesh when its own mesh misses the solver's tolerance (route ``polish``). The step
+    grows by 1.5 after a success and is halved after a failure (capping it at 0.8 of the last failed
+    step, relaxed by 1.2 per success, took 80 solves and 433 s instead of 74 and 469 s on case 1 at one
+    mode per link, idle, before the steps were made cheaper: no clear gain, so
     the simple rule stays); when it falls below ``e`` the branch is followed by pseudo-arclength
     (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where the branch gets there,
     a bounded solve from its point (route ``arclength``) continues the search, at most ``MAX_BRIDGES``
@@ -137,7 +139,9 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     ``FAILED_SOLVE`` (a lower bound).
 
     Measured on paper case 1, nonlinear links, one mode per link (``benchmarks/bench_speed.py --only
-    feasible-1-cont``, idle): 21.472 kg, fold located, 74 solves, 469 s, 0.77 GB. The NLP did not finish in
+    feasible-1-cont``, idle): 21.472 kg, fold located, 54 solves, 211 s, 0.70 GB (74 solves and 469 s with
+    a plain retry and the cold route after each failed step, and the mesh refined at every step: 4-6
+    refinements a step, 195 s of solves against 150 s on the carried mesh). The NLP did not finish in
     25 minutes there: it raises m_p by about 0.007 kg per IPOPT iteration of 6 s.
     """
     from madl.ocp.indirect import IndirectOptions

@@ -8,10 +8,12 @@ from typing import Callable
 import numpy as np
 
 from madl.config.schema import LinkModel, RobotConfig
+from madl.errors import InputError
 from madl.model.model import Model, build_model
 from madl.ocp.indirect import IndirectOptions
 from madl.ocp.problem import build_spec
-from madl.payload import PayloadResult, default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
+from madl.payload import (PayloadResult, SearchMethod, default_max_jump, feasible_by_continuation, max_feasible_payload,
+                          search_bisection, touch_evaluator)
 from madl.plots.trajectory import tip_deflections
 
 __all__ = ["ModelRow", "compare_link_models"]
@@ -46,6 +48,10 @@ class ModelRow:
             "peak_torque_ratio": None if traj is None else traj.max_torque_ratio,
             "peak_tip_deflection_m": defl,
             "feasible_kg": None if self.feasible is None else self.feasible.payload_max_kg,
+            "feasible_search": None if self.feasible is None else self.feasible.search.value,
+            "feasible_status": None if self.feasible is None else self.feasible.status.value,
+            "feasible_message": None if self.feasible is None else self.feasible.message,
+            "feasible_solves": None if self.feasible is None else self.feasible.solves,
             "feasible_time_s": None if self.feasible is None else self.feasible.time_s,
             "success": self.touch.success and (self.feasible is None or self.feasible.success),
         }
@@ -60,14 +66,21 @@ def compare_link_models(
     m_min: float = 0.5,
     step: float = 1.0,
     compile: bool = True,
+    feasible_search: SearchMethod = SearchMethod.NLP,
     progress: Callable[[str], None] | None = None,
 ) -> list[ModelRow]:
     """Touch MADL (bisection, indirect solves) for each link model, and the feasible MADL where asked.
 
     Each model's first solve starts from the default coarse direct solve; the
     flexible models continue the payload in steps of at most
-    :data:`~madl.payload.search.FLEXIBLE_MAX_JUMP_KG`.
+    :data:`~madl.payload.search.FLEXIBLE_MAX_JUMP_KG`. The feasible MADL is the NLP's
+    (:func:`~madl.payload.max_feasible_payload`, ``SearchMethod.NLP``) or the continuation's of bounded
+    indirect solves from ``m_min`` in steps from ``step`` to ``e``
+    (:func:`~madl.payload.feasible_by_continuation`, ``SearchMethod.CONTINUATION``; minutes where the NLP takes
+    more than 25 on flexible links, but it may end on another local maximum: docs/theory.md).
     """
+    if feasible_search not in (SearchMethod.NLP, SearchMethod.CONTINUATION):
+        raise InputError(f"feasible_search = {feasible_search!r}: must be SearchMethod.NLP or SearchMethod.CONTINUATION")
     say = progress or (lambda text: None)
     rows = []
     for lm in link_models:
@@ -80,7 +93,14 @@ def compare_link_models(
 
         touch = search_bisection(evaluate, m_min=m_min, step=step, e=e, max_jump=default_max_jump(model), progress=report)
         feas = None
-        if feasible is True or (isinstance(feasible, list) and lm in feasible):
+        wanted = feasible is True or (isinstance(feasible, list) and lm in feasible)
+        if wanted and feasible_search is SearchMethod.CONTINUATION:
+            def report_feasible(text, lm=lm):
+                say(f"{lm.value}: {text}")
+
+            feas = feasible_by_continuation(spec, IndirectOptions(compile=compile), m_min=m_min, step=step, e=e,
+                                            progress=report_feasible)
+        elif wanted:
             say(f"{lm.value}: feasible NLP")
             from madl.ocp.direct import DirectOptions
 
