@@ -100,6 +100,19 @@ def test_saturated_fallback_is_the_cold_route_and_can_be_switched_off(rigid_boun
     assert off.status is SolveStatus.NOT_CONVERGED and "did not converge" in off.message, off.message
 
 
+def test_reported_trajectory_is_solved_again_on_a_refined_mesh(rigid_bounded):
+    # with a tolerance tighter than the carried meshes meet, the last step's trajectory misses it between its
+    # points; the continuation solves it again at the same payload with the mesh refined (route polish)
+    tol = 2e-5
+    res = feasible_by_continuation(rigid_bounded, IndirectOptions(tol=tol), e=0.2, m_max=12.0)
+    assert res.status is PayloadStatus.M_MAX, res.message
+    last, polish = res.attempts[-2], res.attempts[-1]
+    assert polish.route is SeedRoute.POLISH and polish.payload_kg == last.payload_kg == res.payload_max_kg
+    assert last.trajectory.collocation_residual > tol >= res.trajectory.collocation_residual
+    assert res.trajectory is polish.trajectory and res.trajectory.mesh_intervals > last.trajectory.mesh_intervals
+    assert res.trajectory.cost == pytest.approx(last.trajectory.cost, rel=1e-5)
+
+
 def test_continuation_input_errors(rigid_bounded):
     with pytest.raises(InputError, match=r"e \(--accuracy\) = 0: must be a finite number > 0 kg"):
         feasible_by_continuation(rigid_bounded, e=0)
@@ -141,5 +154,34 @@ def test_arclength_bridges_a_payload_natural_continuation_cannot_cross(rigid_bou
     assert bridges[0].continued_from_kg < 10.0 <= bridges[0].payload_kg
     # the same fold as without the barrier
     assert res.status is PayloadStatus.BOUND, res.message
-    assert next(a.branch_end for a in reversed(res.attempts) if a.branch_end).payload_kg == pytest.approx(next(a.branch_end for a in reversed(continued.attempts) if a.branch_end).payload_kg,
-                                                                    rel=1e-4)
+    assert _fold(res).payload_kg == pytest.approx(_fold(continued).payload_kg, rel=1e-4)
+
+
+def _fold(res):
+    return next(a.branch_end for a in reversed(res.attempts) if a.branch_end)
+
+
+def test_the_bounded_tpbvp_carries_the_search_where_the_widths_fail(rigid_bounded, continued, monkeypatch):
+    """Above rigid case 1's touch MADL (7.58 kg) the widths' continuation from an unbounded solution is made to
+    fail, as it does for linear links (5.40-5.57 kg): the start re-solved on the bounded TPBVP carries on."""
+    import sys
+
+    solve_module = sys.modules["madl.ocp.solve"]
+    real = solve_module.solve
+
+    def failing(spec, options=None, *, guess=None, **kw):
+        out = real(spec, options, guess=guess, **kw)
+        cold = guess is not None and guess.solver_stats.get("saturation_width") is None
+        if cold and float(spec.payload[0]) >= 7.6 and not (options and options.bounded_always):
+            stages = [{"stage": "unbounded", "status": 0}, {"stage": "saturation width 0.1", "status": 5}]
+            return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED,
+                                       solver_stats={**out.solver_stats, "stages": stages})
+        return out
+
+    monkeypatch.setattr(solve_module, "solve", failing)
+    res = feasible_by_continuation(rigid_bounded, e=0.1)
+    assert res.status is PayloadStatus.BOUND, res.message
+    rebounds = [a for a in res.attempts if a.continued_from_kg == a.payload_kg and a.route is SeedRoute.CONTINUATION]
+    assert len(rebounds) == 1 and rebounds[0].allowed and rebounds[0].payload_kg < 7.6
+    assert rebounds[0].trajectory.solver_stats["saturation_width"] == IndirectOptions().saturation_widths[-1]
+    assert _fold(res).payload_kg == pytest.approx(_fold(continued).payload_kg, rel=1e-4)

@@ -106,6 +106,13 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
                          wall, PayloadStatus.BOUND, msg, polished, nlp_payload_kg=nlp.payload_kg)
 
 
+def _widths_failed(traj) -> bool:
+    """The solve's unbounded stage converged, and the continuation of the saturation width from it failed."""
+    stages = traj.solver_stats.get("stages") or []
+    return (any(st["stage"] == "unbounded" and st["status"] == 0 for st in stages)
+            and any(st["stage"].startswith("saturation width") and st["status"] != 0 for st in stages))
+
+
 # stretches of the branch a search bridges by pseudo-arclength where natural continuation failed
 MAX_BRIDGES = 10
 
@@ -121,7 +128,10 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     Every payload is an indirect solve with the motor envelopes imposed (smooth saturation). Below
     saturation it starts from the last converged one, then from that one moved along its branch's tangent
     (:func:`madl.ocp.indirect.branch.tangent_guess`); from a saturated one only from the prediction, on the
-    last one's mesh, refined only when the replay misses. Each converged solve is replayed: a trajectory
+    last one's mesh, refined only when the replay misses. Where a step from an unsaturated one converges
+    unbounded and fails in the widths' continuation, that start is solved again on the bounded TPBVP
+    (``bounded_always``) and the steps follow its branch (measured: linear links, one mode per link, from
+    5.229 kg ``failed_solve`` to the fold at 17.825 kg). Each converged solve is replayed: a trajectory
     that keeps every motor inside its envelope, so its payload is feasible; the reported one is solved
     again on a refined mesh when its own mesh misses the solver's tolerance (route ``polish``). The step
     grows by 1.5 after a success and is halved after a failure (capping it at 0.8 of the last failed
@@ -187,7 +197,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             return solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
         return out, 1
 
-    m, h, failed_at, end, bridges, polish_note = m_min, step, None, None, 0, ""
+    m, h, failed_at, end, bridges, polish_note, rebound_at = m_min, step, None, None, 0, "", None
     while m < m_max:
         if h < e:
             # natural continuation failed down to e: follow the branch by pseudo-arclength to the payload that
@@ -209,17 +219,21 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             continue
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
+        rebound = False
         if traj.solver_stats.get("saturation_width") is None:
             # below saturation the plain solution first, then the tangent's prediction: measured on case 1 (one
             # mode per link, 0.5-6.8 kg, steps of 0.5-2.5 kg) the plain one converged 5 times where the
             # prediction had failed, the prediction once where the plain one failed
             out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 1
+            tried = [out]
             if not out.success:
                 try:
                     guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
                     out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
+                    tried.append(out)
                 except RuntimeError:  # no tangent (singular Newton matrix)
                     pass
+            rebound = not out.success and any(_widths_failed(o) for o in tried)
         else:
             # from a saturated start only the prediction: the plain solution never converged where the
             # prediction had failed (case 1, one mode per link: 20 of 20, and 0 of 4 from 13 kg with steps of
@@ -236,8 +250,27 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             f"({'converged' if attempt.allowed else attempt.status.value})")
         if attempt.allowed:
             m, traj, h = m_new, out, h * 1.5
-        else:
-            failed_at, h = m_new, h * 0.5
+            continue
+        failed_at = m_new
+        if traj.solver_stats.get("saturation_width") is None and rebound and rebound_at != m:
+            rebound_at = m  # once per start
+            # the unbounded optimum at m_new leaves an envelope and the widths' continuation fails there (measured:
+            # linear links, one mode per link, at 5.40-5.57 kg, just above their touch MADL of 5.26 kg): the start
+            # solved again on the bounded TPBVP at its own payload, whose branch the next steps follow smoothly
+            # through the payload where the motor starts to saturate; the same step is then tried from it
+            say(f"feasible: the {m:.4g} kg solution on the bounded TPBVP")
+            t0 = time.perf_counter()
+            # at the final width at once: inside the envelopes the unbounded solution is already the bounded one
+            # to within the width's effect (from a torque ratio of 0.977, the widths from 0.1 failed)
+            out = solve(base.with_payload(m), dataclasses.replace(opts, bounded_always=True,
+                                                                  saturation_widths=opts.saturation_widths[-1:]),
+                        guess=traj, raise_on_failure=False)
+            attempts.append(Attempt.of(m, out, SeedRoute.CONTINUATION, solve_time_s=time.perf_counter() - t0,
+                                       continued_from_kg=m, model=model))
+            if attempts[-1].allowed and out.solver_stats.get("saturation_width") is not None:
+                traj = out
+                continue
+        h *= 0.5
     if end is not None:
         attempts[-1] = dataclasses.replace(attempts[-1], branch_end=end)
     if traj.collocation_residual > opts.tol:

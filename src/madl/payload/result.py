@@ -175,7 +175,8 @@ class PayloadResult:
     @property
     def best(self) -> Attempt | None:
         allowed = [a for a in self.attempts if a.allowed]
-        return max(allowed, key=lambda a: a.payload_kg) if allowed else None
+        # the last of equal payloads: a polishing solve at the heaviest payload is the reported trajectory
+        return max(reversed(allowed), key=lambda a: a.payload_kg) if allowed else None
 
     @property
     def start_extremal_payload_max_kg(self) -> float | None:

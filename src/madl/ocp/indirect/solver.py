@@ -114,6 +114,11 @@ class IndirectOptions:
         Fractions of the obstacle potential's η solved first, each seeding the next.
     refine
         Refine the mesh where the residual exceeds ``tol`` (False: the frequency-sized mesh only).
+    bounded_always
+        With bounds imposed, solve the bounded TPBVP (the widths' continuation) even when the unbounded
+        optimum stays inside the envelopes. The solution is then the same trajectory to the width's effect,
+        but on the bounded TPBVP's branch, which a payload continuation follows smoothly through the payload
+        where a motor starts to saturate.
     saturated_fallback
         When the bounded solve from a saturated guess (at the final width) fails, take the route of a cold
         bounded solve from the same guess: unbounded, then every width. False: fail at once. A payload
@@ -137,6 +142,7 @@ class IndirectOptions:
     eta_continuation: tuple[float, ...] = (0.01, 0.03, 0.1, 0.3)
     max_iter: int = 30
     refine: bool = True
+    bounded_always: bool = False
     saturated_fallback: bool = True
 
     def __post_init__(self):
@@ -456,7 +462,7 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
         stages.append(("unbounded", sol.status, sol.niter, sol.x.size, sol.stats))
     if not bounded_used and sol.success and spec.impose_bounds and spec.bounds is not None:
         u = fns.columns("control", sol.y, spec.p, 1.0)
-        if float(np.max(torque_ratio(u, sol.y[lay.x_actuated_speeds], spec.bounds))) > 1.0:
+        if options.bounded_always or float(np.max(torque_ratio(u, sol.y[lay.x_actuated_speeds], spec.bounds))) > 1.0:
             bounded_used = True
             fns = tpbvp_functions(spec, bounded=True, compile=options.compile)
             for s in options.saturation_widths:
