@@ -113,6 +113,19 @@ def test_reported_trajectory_is_solved_again_on_a_refined_mesh(rigid_bounded):
     assert res.trajectory.cost == pytest.approx(last.trajectory.cost, rel=1e-5)
 
 
+def test_bounded_always_inside_the_envelopes_is_the_unbounded_optimum(rigid_bounded):
+    # at 5 kg (rigid touch MADL 7.58 kg) the unbounded optimum stays inside every envelope: the bounded TPBVP
+    # at the final width gives the same trajectory, to the width's effect, on the bounded branch
+    spec = rigid_bounded.with_payload(5.0)
+    plain = solve(spec, IndirectOptions())
+    forced = solve(spec, IndirectOptions(bounded_always=True))
+    assert plain.solver_stats["saturation_width"] is None and plain.max_torque_ratio < 0.95
+    assert forced.solver_stats["saturation_width"] == IndirectOptions().saturation_widths[-1]
+    assert forced.cost == pytest.approx(plain.cost, rel=1e-6)
+    ref = np.vstack([np.interp(plain.t, forced.t, row) for row in forced.x])
+    assert np.max(np.abs(ref - plain.x)) < 1e-5
+
+
 def test_continuation_input_errors(rigid_bounded):
     with pytest.raises(InputError, match=r"e \(--accuracy\) = 0: must be a finite number > 0 kg"):
         feasible_by_continuation(rigid_bounded, e=0)
