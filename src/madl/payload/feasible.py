@@ -274,7 +274,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if end is not None:
         attempts[-1] = dataclasses.replace(attempts[-1], branch_end=end)
     if traj.collocation_residual > opts.tol:
-        # the reported trajectory meets the solver's tolerance between its points: solved again with the mesh refined
+        # the steps' carried meshes can miss the solver's tolerance between their points; the reported trajectory
+        # must meet it: solved again with the mesh refined
         say(f"feasible: refining the mesh of the {m:.4g} kg solution")
         t0 = time.perf_counter()
         refined = solve(base.with_payload(m), opts, guess=traj, raise_on_failure=False)
@@ -283,8 +284,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         if attempts[-1].allowed:
             traj = refined
         else:
-            polish_note = (f"; solved again on a refined mesh it ended {refined.status.value} ({refined.message}), so the "
-                           f"trajectory is on its own mesh (max residual {traj.collocation_residual:.2g} > "
+            polish_note = (f"; solved again on a refined mesh it ended {refined.status.value} ({refined.message}), "
+                           f"so the trajectory is on its own mesh (max residual {traj.collocation_residual:.2g} > "
                            f"tol {opts.tol:g}), replayed with h = {traj.replay.h:.2g}")
     if m >= m_max:
         return result(m, PayloadStatus.M_MAX, f"feasible at m_max = {m_max:g} kg (continuation; the MADL is at least "
