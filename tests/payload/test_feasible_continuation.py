@@ -111,6 +111,9 @@ def test_reported_trajectory_is_solved_again_on_a_refined_mesh(rigid_bounded):
     assert last.trajectory.collocation_residual > tol >= res.trajectory.collocation_residual
     assert res.trajectory is polish.trajectory and res.trajectory.mesh_intervals > last.trajectory.mesh_intervals
     assert res.trajectory.cost == pytest.approx(last.trajectory.cost, rel=1e-5)
+    # the summary's binding actuator and time are the reported trajectory's, not the unrefined one's
+    assert res.best is polish
+    assert res.summary()["binding_time_s"] == res.trajectory.binding_time_s
 
 
 def test_bounded_always_inside_the_envelopes_is_the_unbounded_optimum(rigid_bounded):

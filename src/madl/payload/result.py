@@ -175,8 +175,12 @@ class PayloadResult:
     @property
     def best(self) -> Attempt | None:
         allowed = [a for a in self.attempts if a.allowed]
-        # the last of equal payloads: a polishing solve at the heaviest payload is the reported trajectory
-        return max(reversed(allowed), key=lambda a: a.payload_kg) if allowed else None
+        if not allowed:
+            return None
+        heaviest = max(a.payload_kg for a in allowed)
+        tied = [a for a in allowed if a.payload_kg == heaviest]
+        # of equal payloads, the reported trajectory's attempt (e.g. the continuation's polishing solve)
+        return next((a for a in tied if a.trajectory is self.trajectory), tied[0])
 
     @property
     def start_extremal_payload_max_kg(self) -> float | None:
