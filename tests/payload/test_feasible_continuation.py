@@ -129,6 +129,12 @@ def test_bounded_always_inside_the_envelopes_is_the_unbounded_optimum(rigid_boun
     assert np.max(np.abs(ref - plain.x)) < 1e-5
 
 
+def test_new_solver_switches_reject_non_booleans():
+    for name in ("bounded_always", "saturated_fallback"):
+        with pytest.raises(InputError, match=rf"IndirectOptions\.{name} = 'no': must be True or False"):
+            IndirectOptions(**{name: "no"})
+
+
 def test_continuation_input_errors(rigid_bounded):
     with pytest.raises(InputError, match=r"e \(--accuracy\) = 0: must be a finite number > 0 kg"):
         feasible_by_continuation(rigid_bounded, e=0)
@@ -201,3 +207,18 @@ def test_the_bounded_tpbvp_carries_the_search_where_the_widths_fail(rigid_bounde
     assert len(rebounds) == 1 and rebounds[0].allowed and rebounds[0].payload_kg < 7.6
     assert rebounds[0].trajectory.solver_stats["saturation_width"] == IndirectOptions().saturation_widths[-1]
     assert _fold(res).payload_kg == pytest.approx(_fold(continued).payload_kg, rel=1e-4)
+
+
+@pytest.mark.slow
+def test_linear_links_cross_into_saturation_and_reach_the_fold_a_second_route_finds():
+    """Linear links, one mode per link (about 7 minutes): the search used to stop at 5.229 kg, where the widths'
+    continuation fails just above the touch MADL (5.26 kg); the start re-solved on the bounded TPBVP carries it
+    to a fold. The second route, the bounded TPBVP followed from 0.5 kg (``bounded_always`` on the first solve),
+    located that fold at 17.824 kg (measured once; docs/case-studies.md)."""
+    spec = paper_spec("linear", modes=1, bounds=True)
+    res = feasible_by_continuation(spec, e=0.1)
+    assert res.status is PayloadStatus.BOUND, res.message
+    assert _fold(res).payload_kg == pytest.approx(17.824, rel=2e-3)
+    assert res.payload_max_kg <= _fold(res).payload_kg <= res.payload_max_kg + 0.2
+    assert res.trajectory.replay.h <= spec.epsilon and res.trajectory.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
+    assert any(a.payload_kg == a.continued_from_kg and a.route is SeedRoute.CONTINUATION for a in res.attempts)

@@ -106,6 +106,11 @@ def max_feasible_payload(spec, options: DirectOptions | None = None, *, m_max: f
                          wall, PayloadStatus.BOUND, msg, polished, nlp_payload_kg=nlp.payload_kg)
 
 
+def _on_bounded_branch(traj) -> bool:
+    """The solution is one of the bounded TPBVP (solved with smooth saturation, at the width in its stats)."""
+    return traj.solver_stats.get("saturation_width") is not None
+
+
 def _widths_failed(traj) -> bool:
     """The solve's unbounded stage converged, and the continuation of the saturation width from it failed."""
     stages = traj.solver_stats.get("stages") or []
@@ -220,7 +225,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
         rebound = False
-        if traj.solver_stats.get("saturation_width") is None:
+        if not _on_bounded_branch(traj):
             # below saturation the plain solution first, then the tangent's prediction: measured on case 1 (one
             # mode per link, 0.5-6.8 kg, steps of 0.5-2.5 kg) the plain one converged 5 times where the
             # prediction had failed, the prediction once where the plain one failed
@@ -252,7 +257,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             m, traj, h = m_new, out, h * 1.5
             continue
         failed_at = m_new
-        if traj.solver_stats.get("saturation_width") is None and rebound and rebound_at != m:
+        if rebound and rebound_at != m:  # (only a start below saturation sets rebound)
             rebound_at = m  # once per start
             # the unbounded optimum at m_new leaves an envelope and the widths' continuation fails there (measured:
             # linear links, one mode per link, at 5.40-5.57 kg, just above their touch MADL of 5.26 kg): the start
@@ -267,7 +272,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
                         guess=traj, raise_on_failure=False)
             attempts.append(Attempt.of(m, out, SeedRoute.CONTINUATION, solve_time_s=time.perf_counter() - t0,
                                        continued_from_kg=m, model=model))
-            if attempts[-1].allowed and out.solver_stats.get("saturation_width") is not None:
+            if attempts[-1].allowed and _on_bounded_branch(out):
                 traj = out
                 continue
         h *= 0.5

@@ -153,6 +153,9 @@ class IndirectOptions:
         )
         if not isinstance(self.engine, Engine):
             raise InputError(f"IndirectOptions.engine = {self.engine!r}: must be an Engine ({', '.join(e.value for e in Engine)})")
+        for name in ("bounded_always", "saturated_fallback"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"IndirectOptions.{name} = {getattr(self, name)!r}: must be True or False")
         if not self.saturation_widths or any(not (0 < w <= 1) for w in self.saturation_widths):
             raise InputError(f"IndirectOptions.saturation_widths = {self.saturation_widths}: must be values in (0, 1]")
         if any(not (0 < w < 1) for w in self.eta_continuation):
