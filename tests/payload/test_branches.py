@@ -169,3 +169,31 @@ def test_the_other_extremal_route_is_skipped_when_its_nlp_would_not_fit_in_memor
     assert skipped and all(not a.converged and a.route is SeedRoute.DEFAULT_AFTER_FAILURES for a in skipped)
     assert f"more than the {0.5 * need:g} GB allowed" in skipped[0].trajectory.message
     assert not any(a.route is SeedRoute.OTHER_EXTREMAL for a in res.attempts)
+
+
+def test_the_corrector_goes_on_while_it_contracts_and_stops_where_it_diverges(near_the_fold):
+    """Past its iteration limit the corrector goes on while its correction still shrinks fast (a step that
+    converges later is not thrown away), and a corrector that diverges stops early instead of using all of
+    its iterations (measured near case 1's fold: 9 of 19 failed steps grew 10^2-10^3-fold, at 0.3 s a fresh
+    bordered matrix each)."""
+    from madl.ocp.indirect.branch import PayloadBranch
+
+    spec, traj = near_the_fold
+
+    def branch():
+        return PayloadBranch(spec.with_payload(1.25), OPTIONS, traj)
+
+    generous, why = branch().step(0.05, max_iter=30, max_contracting=30)
+    assert generous is not None and generous.corrector_iterations > 2, why
+    strict, why = branch().step(0.05, max_iter=2, max_contracting=2)
+    assert strict is None and "did not converge in 2 iterations" in why
+    patient, why = branch().step(0.05, max_iter=2, max_contracting=30)
+    assert patient is not None, why
+    assert patient.m == pytest.approx(generous.m, abs=1e-12)
+    assert patient.corrector_iterations == generous.corrector_iterations
+    # a step far too long (8 times one that converges): stopped as diverging within a few iterations
+    b = branch()
+    before = b.stats["residuals"]
+    point, why = b.step(0.4, max_iter=30, max_contracting=30)
+    assert point is None and "diverges" in why
+    assert b.stats["residuals"] - before <= 12

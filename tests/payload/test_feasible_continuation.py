@@ -30,9 +30,23 @@ def rigid_bounded():
     return paper_spec("rigid", bounds=True)
 
 
+# the starts whose tangent predictor the continuation computed (filled by the ``continued`` fixture)
+PREDICTED_FROM: list = []
+
+
 @pytest.fixture(scope="module")
 def continued(rigid_bounded):
-    return feasible_by_continuation(rigid_bounded, e=0.1)
+    import madl.ocp.indirect.branch as branch
+
+    real = branch.tangent_predictor
+
+    def recording(spec, options, start):
+        PREDICTED_FROM.append(start)
+        return real(spec, options, start)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(branch, "tangent_predictor", recording)
+        return feasible_by_continuation(rigid_bounded, e=0.1)
 
 
 def test_continuation_ends_at_the_fold_the_nlp_finds(rigid_bounded, continued):
@@ -142,6 +156,17 @@ def test_continuation_input_errors(rigid_bounded):
         feasible_by_continuation(rigid_bounded, m_max=0.4)
     with pytest.raises(InputError, match="needs motor envelopes"):
         feasible_by_continuation(dataclasses.replace(rigid_bounded, bounds=None, _cache={}))
+
+
+def test_one_tangent_per_start_however_many_steps_fail(continued):
+    """A failed step is tried again, shorter, from the same start with the same tangent (measured, case 1 at one
+    mode per link: 0.3-0.4 s a tangent, recomputed after every failed step before)."""
+    assert PREDICTED_FROM, "the saturated steps start from the tangent's prediction"
+    assert len({id(start) for start in PREDICTED_FROM}) == len(PREDICTED_FROM)
+    predicted_steps = [a for a in continued.attempts
+                       if a.route is SeedRoute.CONTINUATION and a.continued_from_kg is not None
+                       and any(abs(s.payload_kg - a.continued_from_kg) < 1e-12 for s in PREDICTED_FROM)]
+    assert len(predicted_steps) > len(PREDICTED_FROM)  # some start served a failed step and the one after it
 
 
 def test_continuation_routes(continued):

@@ -111,6 +111,11 @@ def _on_bounded_branch(traj) -> bool:
     return traj.solver_stats.get("saturation_width") is not None
 
 
+def _damped_steps(traj) -> int:
+    """Newton steps of the solve that its line search shortened."""
+    return sum(st.get("damped_steps", 0) for st in traj.solver_stats.get("stages") or [])
+
+
 def _widths_failed(traj) -> bool:
     """The solve's unbounded stage converged, and the continuation of the saturation width from it failed."""
     stages = traj.solver_stats.get("stages") or []
@@ -160,7 +165,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     25 minutes there: it raises m_p by about 0.007 kg per IPOPT iteration of 6 s.
     """
     from madl.ocp.indirect import IndirectOptions
-    from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_guess
+    from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_predictor
     from madl.ocp.result import SolveStatus
     from madl.ocp.solve import solve
 
@@ -202,6 +207,19 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             return solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
         return out, 1
 
+    predictors: dict = {}  # the start's tangent predictor: one Newton matrix per start, however many steps fail
+
+    def predicted(m_from, start, m_to):
+        """``start`` (converged at m_from) moved to m_to along its tangent; None where there is no tangent."""
+        if id(start) not in predictors:
+            predictors.clear()
+            try:
+                predictors[id(start)] = (start, tangent_predictor(base.with_payload(m_from), opts, start))
+            except RuntimeError:  # a singular Newton matrix
+                predictors[id(start)] = (start, None)
+        predict = predictors[id(start)][1]
+        return None if predict is None else predict(m_to)
+
     m, h, failed_at, end, bridges, polish_note, rebound_at = m_min, step, None, None, 0, "", None
     while m < m_max:
         if h < e:
@@ -225,36 +243,36 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
         rebound = False
-        if not _on_bounded_branch(traj):
+        saturated_start = _on_bounded_branch(traj)
+        if not saturated_start:
             # below saturation the plain solution first, then the tangent's prediction: measured on case 1 (one
             # mode per link, 0.5-6.8 kg, steps of 0.5-2.5 kg) the plain one converged 5 times where the
             # prediction had failed, the prediction once where the plain one failed
             out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 1
             tried = [out]
             if not out.success:
-                try:
-                    guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
+                guess = predicted(m, traj, m_new)
+                if guess is not None:  # (None: no tangent, a singular Newton matrix)
                     out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
                     tried.append(out)
-                except RuntimeError:  # no tangent (singular Newton matrix)
-                    pass
             rebound = not out.success and any(_widths_failed(o) for o in tried)
         else:
             # from a saturated start only the prediction: the plain solution never converged where the
             # prediction had failed (case 1, one mode per link: 20 of 20, and 0 of 4 from 13 kg with steps of
             # 0.3-1.4 kg that the prediction passed)
-            try:
-                guess = tangent_guess(base.with_payload(m), opts, traj, m_new)
-            except RuntimeError:  # no tangent (singular Newton matrix): the plain solution
-                guess = traj
-            out, n = bounded_step(m_new, guess)
+            guess = predicted(m, traj, m_new)
+            out, n = bounded_step(m_new, traj if guess is None else guess)  # (no tangent: the plain solution)
         attempt = Attempt.of(m_new, out, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=time.perf_counter() - t0,
                              continued_from_kg=m, model=model)
         attempts.append(attempt)
         say(f"feasible: {sum(a.n_solves for a in attempts)} solves; last {m_new:.4g} kg "
             f"({'converged' if attempt.allowed else attempt.status.value})")
         if attempt.allowed:
-            m, traj, h = m_new, out, h * 1.5
+            # from a saturated start, a step whose Newton iterations needed damping was near the edge of Newton's
+            # basin: the next one is no longer (measured, case 1, one mode per link: of 15 steps grown by 1.5
+            # after such a step, 12 failed; after a step without damping, 4 of 8)
+            grow = 1.0 if saturated_start and _damped_steps(out) > 0 else 1.5
+            m, traj, h = m_new, out, h * grow
             continue
         failed_at = m_new
         if rebound and rebound_at != m:  # (only a start below saturation sets rebound)

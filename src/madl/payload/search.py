@@ -241,7 +241,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
     solver. Each solve is warm-started from the nearest converged payload; with the indirect solver and
     ``predictor``, from that solution moved along its branch's tangent to the new payload
-    (:func:`madl.ocp.indirect.branch.tangent_guess`; the plain solution when the tangent does not exist).
+    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start; the plain solution when the tangent
+    does not exist).
     When that fails, in this order:
 
     1. natural continuation from there with an adaptive step: halved after a failed step (down to
@@ -280,18 +281,29 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     def run(m, guess=None, opts=None):
         return solve(base.with_payload(m), opts or options, guess=guess, raise_on_failure=False)
 
+    predictors: dict = {}  # the last start's tangent predictor: a step that fails is retried from the same tangent
+
+    def predicted(traj, m):
+        """``traj`` moved to m along its branch's tangent, or ``traj`` itself where there is no tangent."""
+        from madl.ocp.indirect import IndirectOptions
+        from madl.ocp.indirect.branch import tangent_predictor
+
+        if id(traj) not in predictors:
+            predictors.clear()
+            try:
+                predictors[id(traj)] = (traj, tangent_predictor(base.with_payload(traj.payload_kg),
+                                                                options or IndirectOptions(), traj))
+            except RuntimeError:  # at a fold, or the start not converged on its mesh: the plain warm start
+                predictors[id(traj)] = (traj, None)
+        predict = predictors[id(traj)][1]
+        return traj if predict is None else predict(m)
+
     def warm(m, traj):
         """A solve at m from the converged ``traj``, predicted along its tangent; (Trajectory, seconds, solves)."""
         started = time.perf_counter()
         guess = traj
         if predictor and indirect and traj.method is Method.INDIRECT and abs(traj.payload_kg - m) > 1e-12:
-            from madl.ocp.indirect import IndirectOptions
-            from madl.ocp.indirect.branch import tangent_guess
-
-            try:
-                guess = tangent_guess(base.with_payload(traj.payload_kg), options or IndirectOptions(), traj, m)
-            except RuntimeError:  # at a fold, or the start not converged on its mesh: the plain warm start
-                guess = traj
+            guess = predicted(traj, m)
         out, solves = run(m, guess), 1
         if not out.success and guess is not traj:
             # the prediction can be worse than the plain solution where the branch curves strongly (measured,

@@ -47,8 +47,10 @@ from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 from scipy.interpolate import CubicHermiteSpline
 
 __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
-           "tangent_guess"]
+           "tangent_guess", "tangent_predictor"]
 
+# the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
+CONTRACTING = 0.3
 THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
 
 
@@ -288,14 +290,22 @@ class PayloadBranch:
                            arclength=s)
 
     # ------------------------------------------------------------------ the continuation
-    def step(self, ds: float, max_iter: int = 8) -> tuple[BranchPoint | None, str]:
-        """One predictor–corrector step of arclength ``ds`` from the last point; (the new point, or None; why)."""
+    def step(self, ds: float, max_iter: int = 8, max_contracting: int = 16) -> tuple[BranchPoint | None, str]:
+        """One predictor–corrector step of arclength ``ds`` from the last point; (the new point, or None; why).
+
+        The corrector stops after ``max_iter`` iterations unless its correction still shrinks fast (its squared
+        norm by CONTRACTING a step), then after ``max_contracting``; and at once where it diverges: from its 3rd
+        iteration on the correction is 10 times the smallest one so far, or from its 5th larger than it. Measured
+        near the fold of case 1 (one mode per link): of 19 failed steps, 4 were contracting by 0.17-0.24 at their
+        8th iteration, and 9 were growing to 10^2-10^3 times their smallest correction, at 0.3 s a fresh bordered
+        matrix each; converging ones had grown by at most 3.3 times before they fell.
+        """
         try:
-            return self._step(ds, max_iter)
+            return self._step(ds, max_iter, max_contracting)
         except RuntimeError as exc:  # a singular Newton matrix at an iterate (at a fold, J itself is singular)
             return None, f"the corrector met a singular Newton matrix ({exc})"
 
-    def _step(self, ds: float, max_iter: int) -> tuple[BranchPoint | None, str]:
+    def _step(self, ds: float, max_iter: int, max_contracting: int) -> tuple[BranchPoint | None, str]:
         start = time.perf_counter()
         last = self.points[-1]
         z0 = self._pack(last.y, last.nu)
@@ -306,8 +316,8 @@ class PayloadBranch:
         lu = self._lu
         tol = 1e-3 * self.options.tol
         row = self.weights * last.tau_z
-        prev_cost = None
-        for its in range(1, max_iter + 1):
+        prev_cost = best = None
+        for its in range(1, max(max_iter, max_contracting) + 1):
             r = self._residual(z, m)
             g = float(row @ (z - z0)) + last.tau_m * (m - last.m) - ds
             if not np.all(np.isfinite(r)):
@@ -320,7 +330,13 @@ class PayloadBranch:
                 lu = self._bordered_lu(z, m, self._r_m(z, m, r), row, last.tau_m)
                 delta = lu.solve(np.concatenate([r, [g]]))
                 cost = float(delta @ delta)
-            prev_cost = cost
+            if (its >= 5 and cost > best) or (its >= 3 and cost > 10.0 * best):
+                self.stats["time_s"] += time.perf_counter() - start
+                return None, (f"the corrector diverges (arclength step {ds:.3g}: its correction at iteration {its} is "
+                              f"larger than its smallest)")
+            if its > max_iter and cost > CONTRACTING * prev_cost:
+                break
+            prev_cost, best = cost, cost if best is None else min(best, cost)
             z, m = z - delta[:-1], m - float(delta[-1])
             if not (np.isfinite(m) and m >= 0.0 and abs(m - last.m) <= 4.0 * abs(ds) + 1e-9):
                 # the corrector left the step's neighbourhood (measured: a diverging corrector reached −698 kg)
@@ -334,7 +350,7 @@ class PayloadBranch:
                 self.stats["time_s"] += time.perf_counter() - start
                 return point, ""
         self.stats["time_s"] += time.perf_counter() - start
-        return None, f"the corrector did not converge in {max_iter} iterations (arclength step {ds:.3g})"
+        return None, f"the corrector did not converge in {its} iterations (arclength step {ds:.3g})"
 
     def land(self, m_target: float, max_iter: int = 20) -> BranchPoint | None:
         """The branch's solution at exactly ``m_target``, from the nearest point's tangent prediction.
@@ -359,8 +375,11 @@ class PayloadBranch:
         J = self._jacobian(z, point.m)
         # in the scaled unknowns z/s, so that the value compares across the branch and does not mix units
         s = np.concatenate([np.tile(self.scale_y, self.M), np.ones(self.k)])
-        lu = splu(csc_matrix(J @ csc_matrix((s, (np.arange(self.N), np.arange(self.N))), shape=(self.N, self.N))),
-                  permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        try:
+            lu = splu(csc_matrix(J @ csc_matrix((s, (np.arange(self.N), np.arange(self.N))), shape=(self.N, self.N))),
+                      permc_spec="NATURAL", diag_pivot_thresh=1.0)
+        except RuntimeError:  # an exactly zero pivot: singular to working precision (met at a fold's vertical point)
+            return 0.0
         return smallest_singular_value(lu, self.N)
 
     def guess_at(self, point: BranchPoint, like):
@@ -440,6 +459,10 @@ def _fold_payload(points: list[BranchPoint]) -> float:
     return float(max(m.max(), c - b * b / (4 * a)))  # m at the vertex s* = −b/2a
 
 
+def _ratio(sig: float, sigma0: float) -> float:
+    return sig / sigma0 if sigma0 > 0 else float("nan")
+
+
 def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_steps: int = 60,
           min_step: float = 1e-6, time_budget_s: float = 180.0,
           vertical_tau_m: float | None = None) -> tuple[BranchPoint | None, BranchEnd | None, "PayloadBranch | None"]:
@@ -488,7 +511,7 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
                 BranchEndKind.FOLD, float(point.m), sig, sigma0, float(point.tau_m), steps,
                 time.perf_counter() - started,
                 f"the extremal's branch turns vertical at {point.m:.5g} kg (tangent's payload component "
-                f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of "
+                f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of "
                 f"its value at {first.m:.4g} kg): it does not exist at heavier payloads"), branch
         if point.tau_m < 0:  # the payload turned back: a fold
             m_fold = _fold_payload(branch.points)
@@ -497,7 +520,7 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
             return None, BranchEnd(
                 BranchEndKind.FOLD, float(m_fold), sig, sigma0, float(near.tau_m), steps, time.perf_counter() - started,
                 f"the extremal's branch turns back at {m_fold:.5g} kg (tangent's payload component changed sign; "
-                f"smallest singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of its value at "
+                f"smallest singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at "
                 f"{first.m:.4g} kg): it does not exist at heavier payloads"), branch
         ds *= 1.3
     last = branch.points[-1]
@@ -505,7 +528,39 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
     return None, BranchEnd(
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
         f"the arclength continuation stalls at {last.m:.5g} kg ({why or 'step or time budget spent'}; smallest "
-        f"singular value of the Newton matrix {sig:.2e}, {sig / sigma0:.2g} of its value at {first.m:.4g} kg)"), branch
+        f"singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at {first.m:.4g} kg)"), branch
+
+
+def tangent_predictor(spec, options, start):
+    """The converged indirect solution ``start`` (at ``spec``'s payload) as a function of the payload, to first order.
+
+    Returns ``predict(m_new)``: ``start`` moved to ``m_new`` along its branch's tangent, a Trajectory for
+    ``guess=`` (its states and costates moved, everything else ``start``'s). The tangent costs one Newton
+    matrix, its LU and two residuals at the start, once: every later payload is a multiple of the same
+    derivative (measured, case 1, one mode per link: 0.3-0.4 s a tangent, recomputed after every failed step
+    from the same start before). See :func:`tangent_guess`.
+
+    Raises RuntimeError when the start does not converge on its own mesh or its Newton matrix is singular
+    (at a fold, where dy/dm does not exist).
+    """
+    from scipy.interpolate import CubicSpline
+
+    branch = PayloadBranch(spec, options, start)
+    point = branch.points[0]
+    if not np.isfinite(point.tau_m) or abs(point.tau_m) < 1e-12:
+        raise RuntimeError(f"the branch is vertical at {point.m:.4g} kg (a fold): no tangent in the payload")
+    dy_dm = branch._unpack(point.tau_z / point.tau_m)[0]
+    if not np.all(np.isfinite(dy_dm)):
+        raise RuntimeError("the tangent is not finite (singular Newton matrix)")
+    slope = CubicSpline(branch.t, dy_dm, axis=1)(start.t)  # dy/dm on the start's nodes
+    nx, m0 = branch.nx, point.m
+
+    def predict(m_new: float):
+        shift = (m_new - m0) * slope
+        return dataclasses.replace(start, x=start.x + shift[:nx], lam=start.lam + shift[nx:],
+                                   message=f"{start.message}; moved to {m_new:g} kg along the branch's tangent")
+
+    return predict
 
 
 def tangent_guess(spec, options, start, m_new: float):
@@ -521,18 +576,6 @@ def tangent_guess(spec, options, start, m_new: float):
 
     Returns a Trajectory for ``guess=`` (its states and costates moved, everything else ``start``'s).
     Raises RuntimeError when the start does not converge on its own mesh or its Newton matrix is singular
-    (at a fold, where dy/dm does not exist).
+    (at a fold, where dy/dm does not exist). Several payloads from one start: :func:`tangent_predictor`.
     """
-    from scipy.interpolate import CubicSpline
-
-    branch = PayloadBranch(spec, options, start)
-    point = branch.points[0]
-    if not np.isfinite(point.tau_m) or abs(point.tau_m) < 1e-12:
-        raise RuntimeError(f"the branch is vertical at {point.m:.4g} kg (a fold): no tangent in the payload")
-    dy = branch._unpack(point.tau_z * ((m_new - point.m) / point.tau_m))[0]
-    if not np.all(np.isfinite(dy)):
-        raise RuntimeError("the tangent is not finite (singular Newton matrix)")
-    shift = CubicSpline(branch.t, dy, axis=1)(start.t)
-    nx = branch.nx
-    return dataclasses.replace(start, x=start.x + shift[:nx], lam=start.lam + shift[nx:],
-                               message=f"{start.message}; moved to {m_new:g} kg along the branch's tangent")
+    return tangent_predictor(spec, options, start)(m_new)

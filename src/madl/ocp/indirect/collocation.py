@@ -163,7 +163,7 @@ def solve_collocation(
     y = np.array(y, dtype=float)
     p = np.zeros(0) if p is None else np.array(p, dtype=float)
     stats = {"jacobians": 0, "factorizations": 0, "residuals": 0, "jacobian_s": 0.0, "lu_s": 0.0,
-             "residual_s": 0.0, "refinements": 0}
+             "residual_s": 0.0, "refinements": 0, "damped_steps": 0}
     total_iter = 0
     unconverged_rounds = 0
     while True:
@@ -302,6 +302,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             break
         y, p, r, parts = y_new, p_new, r_new, parts_new
         damped = damped + 1 if alpha < 1.0 else 0
+        stats["damped_steps"] += int(alpha < 1.0)
         if stall is not None and damped >= stall and converged(parts)[0] > 0.1 * col_start:
             # four damped steps in a row that have not cut the defect tenfold: outside Newton's basin. A warm
             # start stops here (measured: such starts went on for 6+ iterations at 1 s each and failed anyway),
