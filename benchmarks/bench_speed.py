@@ -10,6 +10,11 @@ for the single solves, the baseline solves the same OCP:
     frequency along madl's solution), started from the straight-line blend, IPOPT
     defaults (MUMPS) and a wall-time limit.
 
+Every row but the compile row is also given in reference solves (column "in ref"): its time divided by
+that of the 1-mode solve (``solve-1``) timed in the same process before and after it, because the machine's
+speed varies between runs (:func:`reference_solve_s`). On the idle 2-core machine the reference solve took
+1.15 s.
+
 Both answers are replayed through the same forward simulation (CVODES) and the
 table shows the wall times, the ratio baseline/madl, both costs and both replay
 accuracies h = ½‖Φ(x_sim(tf))‖² (eq. 3.7). madl's figures are from a warm compile
@@ -140,6 +145,22 @@ def baseline_solve(spec, omega_max: float, wall_limit_s: float, min_intervals: i
     }
 
 
+def reference_solve_s() -> float:
+    """Wall time of one reference solve in this process: the 1-mode solve of case 1 (``solve-1``, warm cache).
+
+    The machine's speed varies (measured: identical 3-minute runs 25 % apart within one hour), so every row
+    is also given in units of this solve, timed in the same process before and after the problem (the
+    mean of the two): ``madl_s / reference_s`` compares across machines and loads.
+    """
+    from madl.ocp.indirect import IndirectOptions
+    from madl.ocp.solve import solve
+
+    spec = _spec("nonlinear", 1)
+    start = time.perf_counter()
+    solve(spec, IndirectOptions(), raise_on_failure=False)
+    return time.perf_counter() - start
+
+
 def run_problem(name: str, baseline_limit_s: float) -> dict:
     """Runs in the child process: madl (warm cache) and, for solves, the baseline."""
     kind, link_model, modes, target = PROBLEMS[name]
@@ -167,6 +188,8 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
 
         # warm the compile cache (and the per-structure function caches) at another payload
         solve(_spec(link_model, modes, payload=1.0, kelvin_voigt=beta), IndirectOptions(), raise_on_failure=False)
+        reference_solve_s()  # (its functions loaded: the first timing is not a load)
+        reference_before = reference_solve_s()
         if kind == "solve":
             spec = _spec(link_model, modes)
             start = time.perf_counter()
@@ -192,6 +215,9 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
                        binding=None if best is None else best.binding_actuator,
                        replay_h=None if res.trajectory is None or res.trajectory.replay is None
                        else res.trajectory.replay.h)
+    if kind != "compile":
+        out["reference_s"] = 0.5 * (reference_before + reference_solve_s())
+        out["madl_in_reference_solves"] = out["madl_s"] / out["reference_s"]
     out["peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     out["peak_rss_children_gb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2**20
     if kind == "solve" and baseline_limit_s > 0:
@@ -235,7 +261,7 @@ def main() -> None:
             rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
         r = rows[-1]
         print(f"{name}: {json.dumps(r)}", file=sys.stderr)
-    print(f"{'problem':12} {'madl [s]':>9} {'target':>7} {'result':>22} {'replay h':>9} {'peak GB':>8} "
+    print(f"{'problem':12} {'madl [s]':>9} {'in ref':>7} {'target':>7} {'result':>22} {'replay h':>9} {'peak GB':>8} "
           f"{'baseline [s]':>12} {'ratio':>6} {'base cost':>12} {'base h':>9}")
     for r in rows:
         if "error" in r:
@@ -249,7 +275,8 @@ def main() -> None:
             result = "compile"
         b = r.get("baseline")
         peak = max(r["peak_rss_gb"], r["peak_rss_children_gb"])
-        line = (f"{r['problem']:12} {r['madl_s']:9.2f} {_fmt(r['target_s']):>7} {result:>22} "
+        line = (f"{r['problem']:12} {r['madl_s']:9.2f} {_fmt(r.get('madl_in_reference_solves'), '{:.1f}'):>7} "
+                f"{_fmt(r['target_s']):>7} {result:>22} "
                 f"{_fmt(r.get('replay_h'), '{:.1e}'):>9} {peak:8.2f}")
         if b:
             ratio = b["time_s"] / r["madl_s"]

@@ -236,7 +236,7 @@ def test_the_bounded_tpbvp_carries_the_search_where_the_widths_fail(rigid_bounde
 
 @pytest.mark.slow
 def test_linear_links_cross_into_saturation_and_reach_the_fold_a_second_route_finds():
-    """Linear links, one mode per link (about 7 minutes): the search used to stop at 5.229 kg, where the widths'
+    """Linear links, one mode per link (about 4 minutes; 6.5 before one tangent per start): the search used to stop at 5.229 kg, where the widths'
     continuation fails just above the touch MADL (5.26 kg); the start re-solved on the bounded TPBVP carries it
     to a fold. The second route, the bounded TPBVP followed from 0.5 kg (``bounded_always`` on the first solve),
     located that fold at 17.824 kg (measured once; docs/case-studies.md)."""

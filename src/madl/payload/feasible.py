@@ -137,17 +137,18 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
 
     Every payload is an indirect solve with the motor envelopes imposed (smooth saturation). Below
     saturation it starts from the last converged one, then from that one moved along its branch's tangent
-    (:func:`madl.ocp.indirect.branch.tangent_guess`); from a saturated one only from the prediction, on the
+    (:func:`madl.ocp.indirect.branch.tangent_predictor`); from a saturated one only from the prediction, on the
     last one's mesh, refined only when the replay misses. Where a step from an unsaturated one converges
     unbounded and fails in the widths' continuation, that start is solved again on the bounded TPBVP
     (``bounded_always``) and the steps follow its branch (measured: linear links, one mode per link, from
     5.229 kg ``failed_solve`` to the fold at 17.825 kg). Each converged solve is replayed: a trajectory
     that keeps every motor inside its envelope, so its payload is feasible; the reported one is solved
     again on a refined mesh when its own mesh misses the solver's tolerance (route ``polish``). The step
-    grows by 1.5 after a success and is halved after a failure (capping it at 0.8 of the last failed
-    step, relaxed by 1.2 per success, took 80 solves and 433 s instead of 74 and 469 s on case 1 at one
-    mode per link, idle, before the steps were made cheaper: no clear gain, so
-    the simple rule stays); when it falls below ``e`` the branch is followed by pseudo-arclength
+    grows by 1.5 after a success, except after one from a saturated start whose Newton iterations needed
+    damping (then it stays), and is halved after a failure; each start's tangent is computed once, for all
+    the steps tried from it (capping the step at 0.8 of the last failed one, relaxed by 1.2 per success,
+    took 80 solves and 433 s instead of 74 and 469 s, before the steps were made cheaper: no clear gain);
+    when it falls below ``e`` the branch is followed by pseudo-arclength
     (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where the branch gets there,
     a bounded solve from its point (route ``arclength``) continues the search, at most ``MAX_BRIDGES``
     times (measured: linear links, one mode per link, natural continuation fails from 0.625 kg at 0.8125 kg,
@@ -159,10 +160,11 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     ``FAILED_SOLVE`` (a lower bound).
 
     Measured on paper case 1, nonlinear links, one mode per link (``benchmarks/bench_speed.py --only
-    feasible-1-cont``, idle): 21.472 kg, fold located, 54 solves, 211 s, 0.70 GB (74 solves and 469 s with
-    a plain retry and the cold route after each failed step, and the mesh refined at every step: 4-6
-    refinements a step, 195 s of solves against 150 s on the carried mesh). The NLP did not finish in
-    25 minutes there: it raises m_p by about 0.007 kg per IPOPT iteration of 6 s.
+    feasible-1-cont``): 21.423 kg, fold at 21.529 kg located, 46 solves, 142-178 s on a machine whose speed
+    varied by 25 %, 0.69 GB; 0.75 of the time of 54 solves with a tangent per step, run in turn (and 74
+    solves and 469 s with a plain retry and the cold route after each failed step, and the mesh refined at
+    every step). The NLP did not finish in 25 minutes there: it raises m_p by about 0.007 kg per IPOPT
+    iteration of 6 s.
     """
     from madl.ocp.indirect import IndirectOptions
     from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_predictor

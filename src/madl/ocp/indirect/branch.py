@@ -511,8 +511,8 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
                 BranchEndKind.FOLD, float(point.m), sig, sigma0, float(point.tau_m), steps,
                 time.perf_counter() - started,
                 f"the extremal's branch turns vertical at {point.m:.5g} kg (tangent's payload component "
-                f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of "
-                f"its value at {first.m:.4g} kg): it does not exist at heavier payloads"), branch
+                f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, "
+                f"{_ratio(sig, sigma0):.2g} of its value at {first.m:.4g} kg): it does not exist at heavier payloads"), branch
         if point.tau_m < 0:  # the payload turned back: a fold
             m_fold = _fold_payload(branch.points)
             near = min(branch.points, key=lambda p: abs(p.m - m_fold))
