@@ -10,6 +10,8 @@ extremal at 1.4, 1.5 and 2.0 kg.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -197,3 +199,36 @@ def test_the_corrector_goes_on_while_it_contracts_and_stops_where_it_diverges(ne
     point, why = b.step(0.4, max_iter=30, max_contracting=30)
     assert point is None and "diverges" in why
     assert b.stats["residuals"] - before <= 12
+
+
+def test_inside_the_halving_loop_only_the_prediction_is_tried(near_the_fold, monkeypatch):
+    """After the first warm start (the prediction, then the plain solution) fails, the shorter steps start from
+    the prediction only: its error falls as the step squared (measured, case 1 at two modes per link, bending
+    damped: the plain retries inside the loop never converged, 10-21 s each)."""
+    import sys
+
+    from madl.payload.result import Attempt
+
+    solve_module = sys.modules["madl.ocp.solve"]  # the module (madl.ocp's attribute `solve` is the function)
+
+    spec, _ = near_the_fold
+    bounded = _spec(bounds=True)
+    guesses = []
+    real = solve_module.solve
+
+    def recording(sp, opts=None, guess=None, **kw):
+        out = real(sp, opts, guess=guess, **kw)
+        if guess is not None:
+            guesses.append("predicted" if "along the branch's tangent" in guess.message else "plain")
+            if abs(float(sp.payload[0]) - guess.payload_kg) > 0.3:  # a basin of 0.3 kg, whatever the start
+                return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED)
+        return out
+
+    monkeypatch.setattr(solve_module, "solve", recording)
+    evaluate = touch_evaluator(bounded, OPTIONS, arclength=False, other_extremal=False)
+    start = solve(spec.with_payload(0.5), OPTIONS)
+    near = Attempt.of(0.5, start, SeedRoute.DEFAULT, model=spec.model)
+    attempt = evaluate(1.36, near)  # 0.86 kg away: the first warm start fails, both ways, then 0.43 kg
+    assert guesses[:2] == ["predicted", "plain"]  # the first warm start: both
+    assert len(guesses) > 3 and set(guesses[2:]) == {"predicted"}, guesses
+    assert attempt.payload_kg == 1.36 and attempt.converged and attempt.route is SeedRoute.CONTINUATION

@@ -298,16 +298,16 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         predict = predictors[id(traj)][1]
         return traj if predict is None else predict(m)
 
-    def warm(m, traj):
+    def warm(m, traj, plain_retry=True):
         """A solve at m from the converged ``traj``, predicted along its tangent; (Trajectory, seconds, solves)."""
         started = time.perf_counter()
         guess = traj
         if predictor and indirect and traj.method is Method.INDIRECT and abs(traj.payload_kg - m) > 1e-12:
             guess = predicted(traj, m)
         out, solves = run(m, guess), 1
-        if not out.success and guess is not traj:
+        if not out.success and guess is not traj and plain_retry:
             # the prediction can be worse than the plain solution where the branch curves strongly (measured,
-            # case 1, one mode per link: 0.5 -> 1.0 kg converges from the plain solution only)
+            # case 1, one mode per link: 0.5 -> 1.0 and 1.5 -> 2.0 kg converge from the plain solution only)
             out, solves = run(m, traj), 2
         return out, time.perf_counter() - started, solves
 
@@ -419,7 +419,10 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         streak, longest = 0, 0.0
         while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:
             m_k = base_m + step
-            traj, took, k = warm(m_k, base_traj)
+            # the prediction only: its error falls as the step squared, the plain solution's as the step, and
+            # inside this loop the plain retry never converged where the prediction had failed (measured, case 1,
+            # two modes per link, bending damped: 0.75 kg from 0.5 and 1.0 kg from 0.75, 14.5 and 21.3 s)
+            traj, took, k = warm(m_k, base_traj, plain_retry=False)
             spent, n = spent + took, n + k
             if traj.success:
                 longest = max(longest, abs(step))  # the max: a last step cut short by the distance left is no measure
