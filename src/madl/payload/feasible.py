@@ -167,7 +167,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     iteration of 6 s.
     """
     from madl.ocp.indirect import IndirectOptions
-    from madl.ocp.indirect.branch import BranchEndKind, probe, tangent_predictor
+    from madl.ocp.indirect.branch import BranchEndKind, TangentPredictors, probe
     from madl.ocp.result import SolveStatus
     from madl.ocp.solve import solve
 
@@ -209,18 +209,11 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             return solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
         return out, 1
 
-    predictors: dict = {}  # the start's tangent predictor: one Newton matrix per start, however many steps fail
+    predictors = TangentPredictors(opts)  # one Newton matrix per start, however many steps from it fail
 
     def predicted(m_from, start, m_to):
         """``start`` (converged at m_from) moved to m_to along its tangent; None where there is no tangent."""
-        if id(start) not in predictors:
-            predictors.clear()
-            try:
-                predictors[id(start)] = (start, tangent_predictor(base.with_payload(m_from), opts, start))
-            except RuntimeError:  # a singular Newton matrix
-                predictors[id(start)] = (start, None)
-        predict = predictors[id(start)][1]
-        return None if predict is None else predict(m_to)
+        return predictors(base.with_payload(m_from), start, m_to)
 
     m, h, failed_at, end, bridges, polish_note, rebound_at = m_min, step, None, None, 0, "", None
     while m < m_max:

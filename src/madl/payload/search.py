@@ -281,22 +281,19 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     def run(m, guess=None, opts=None):
         return solve(base.with_payload(m), opts or options, guess=guess, raise_on_failure=False)
 
-    predictors: dict = {}  # the last start's tangent predictor: a step that fails is retried from the same tangent
+    predictors = None  # the last start's tangent predictor: a step that fails is retried from the same tangent
 
     def predicted(traj, m):
-        """``traj`` moved to m along its branch's tangent, or ``traj`` itself where there is no tangent."""
+        """``traj`` moved to m along its branch's tangent, or ``traj`` itself where there is no tangent (at a
+        fold, or the start not converged on its mesh: the plain warm start)."""
+        nonlocal predictors
         from madl.ocp.indirect import IndirectOptions
-        from madl.ocp.indirect.branch import tangent_predictor
+        from madl.ocp.indirect.branch import TangentPredictors
 
-        if id(traj) not in predictors:
-            predictors.clear()
-            try:
-                predictors[id(traj)] = (traj, tangent_predictor(base.with_payload(traj.payload_kg),
-                                                                options or IndirectOptions(), traj))
-            except RuntimeError:  # at a fold, or the start not converged on its mesh: the plain warm start
-                predictors[id(traj)] = (traj, None)
-        predict = predictors[id(traj)][1]
-        return traj if predict is None else predict(m)
+        if predictors is None:
+            predictors = TangentPredictors(options or IndirectOptions())
+        guess = predictors(base.with_payload(traj.payload_kg), traj, m)
+        return traj if guess is None else guess
 
     def warm(m, traj, plain_retry=True):
         """A solve at m from the converged ``traj``, predicted along its tangent; (Trajectory, seconds, solves)."""

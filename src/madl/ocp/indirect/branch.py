@@ -47,7 +47,7 @@ from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 from scipy.interpolate import CubicHermiteSpline
 
 __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
-           "tangent_guess", "tangent_predictor"]
+           "tangent_guess", "tangent_predictor", "TangentPredictors"]
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
 CONTRACTING = 0.3
@@ -561,6 +561,29 @@ def tangent_predictor(spec, options, start):
                                    message=f"{start.message}; moved to {m_new:g} kg along the branch's tangent")
 
     return predict
+
+
+class TangentPredictors:
+    """The last start's :func:`tangent_predictor`, kept for every step tried from that start.
+
+    Called with ``(spec at the start's payload, start, m_new)``: ``start`` moved to ``m_new`` along its tangent, or None
+    where there is no tangent (a singular Newton matrix, or the start not converged on its mesh). A new start
+    replaces the old one: the continuations step from one start until a step converges.
+    """
+
+    def __init__(self, options):
+        self.options = options
+        self._start = None
+        self._predict = None
+
+    def __call__(self, spec, start, m_new: float):
+        if start is not self._start:
+            self._start = start
+            try:
+                self._predict = tangent_predictor(spec, self.options, start)
+            except RuntimeError:
+                self._predict = None
+        return None if self._predict is None else self._predict(m_new)
 
 
 def tangent_guess(spec, options, start, m_new: float):
