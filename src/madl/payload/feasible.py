@@ -209,11 +209,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             return solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
         return out, 1
 
-    predictors = TangentPredictors(opts)  # one Newton matrix per start, however many steps from it fail
-
-    def predicted(m_from, start, m_to):
-        """``start`` (converged at m_from) moved to m_to along its tangent; None where there is no tangent."""
-        return predictors(base.with_payload(m_from), start, m_to)
+    # traj moved to m_new along its tangent (None: no tangent), one Newton matrix per start however many steps fail
+    predicted = TangentPredictors(opts)
 
     m, h, failed_at, end, bridges, polish_note, rebound_at = m_min, step, None, None, 0, "", None
     while m < m_max:
@@ -246,7 +243,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 1
             tried = [out]
             if not out.success:
-                guess = predicted(m, traj, m_new)
+                guess = predicted(base.with_payload(m), traj, m_new)
                 if guess is not None:  # (None: no tangent, a singular Newton matrix)
                     out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
                     tried.append(out)
@@ -255,7 +252,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             # from a saturated start only the prediction: the plain solution never converged where the
             # prediction had failed (case 1, one mode per link: 20 of 20, and 0 of 4 from 13 kg with steps of
             # 0.3-1.4 kg that the prediction passed)
-            guess = predicted(m, traj, m_new)
+            guess = predicted(base.with_payload(m), traj, m_new)
             out, n = bounded_step(m_new, traj if guess is None else guess)  # (no tangent: the plain solution)
         attempt = Attempt.of(m_new, out, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=time.perf_counter() - t0,
                              continued_from_kg=m, model=model)

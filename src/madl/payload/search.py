@@ -281,17 +281,15 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     def run(m, guess=None, opts=None):
         return solve(base.with_payload(m), opts or options, guess=guess, raise_on_failure=False)
 
-    predictors = None  # the last start's tangent predictor: a step that fails is retried from the same tangent
+    if indirect:  # the last start's tangent predictor: a step that fails is retried from the same tangent
+        from madl.ocp.indirect import IndirectOptions
+        from madl.ocp.indirect.branch import TangentPredictors
+
+        predictors = TangentPredictors(options or IndirectOptions())
 
     def predicted(traj, m):
         """``traj`` moved to m along its branch's tangent, or ``traj`` itself where there is no tangent (at a
         fold, or the start not converged on its mesh: the plain warm start)."""
-        nonlocal predictors
-        from madl.ocp.indirect import IndirectOptions
-        from madl.ocp.indirect.branch import TangentPredictors
-
-        if predictors is None:
-            predictors = TangentPredictors(options or IndirectOptions())
         guess = predictors(base.with_payload(traj.payload_kg), traj, m)
         return traj if guess is None else guess
 
