@@ -148,6 +148,89 @@ def test_the_tangent_predictor_is_first_order_accurate():
     assert 3.0 < err_pred[0] / err_pred[1] < 5.5  # second order: the predictor's own error
 
 
+def test_the_second_order_predictor_is_third_order_accurate():
+    """With the point it was continued from, the prediction is the quadratic through both: stepping on by as far as
+    the two points lie apart, it misses the converged solution by O(h³), where the tangent alone misses it by O(h²).
+
+    Independent of the predictor: the reference solutions are ordinary converged solves at each payload.
+    """
+    from madl.ocp.indirect.branch import tangent_predictor
+
+    spec = _spec()
+    start = solve(spec.with_payload(0.5), OPTIONS)
+    first = tangent_predictor(spec.with_payload(0.5), OPTIONS, start)
+    err_first, err_second = [], []
+    for h in (0.05, 0.025):
+        previous = solve(spec.with_payload(0.5 - h), OPTIONS, guess=start)
+        true = solve(spec.with_payload(0.5 + h), OPTIONS, guess=start)
+        assert previous.success and true.success
+        second = tangent_predictor(spec.with_payload(0.5), OPTIONS, start, previous=previous)
+        y_true = np.vstack([true.x, true.lam])
+        scale = np.maximum(1.0, np.max(np.abs(y_true), axis=1, keepdims=True))
+
+        def miss(traj):
+            y = np.vstack([np.interp(true.t, traj.t, row) for row in np.vstack([traj.x, traj.lam])])
+            return float(np.max(np.abs(y - y_true) / scale))
+
+        guess = second(0.5 + h)
+        assert "curvature through" in guess.message
+        err_first.append(miss(first(0.5 + h)))
+        err_second.append(miss(guess))
+        # beyond twice the distance between the two points, the tangent alone
+        far = second(0.5 + 2.5 * h)
+        assert "curvature" not in far.message and np.array_equal(far.x, first(0.5 + 2.5 * h).x)
+    assert err_second[0] < 0.7 * err_first[0] and err_second[1] < 0.4 * err_first[1]
+    assert 3.0 < err_first[0] / err_first[1] < 5.5  # second order
+    assert 6.0 < err_second[0] / err_second[1] < 11.0  # third order
+
+
+def test_the_solver_s_payload_slope_is_the_branch_tangent():
+    """IndirectOptions(payload_slope=True): dy/dm from the solver's last LU (refined) equals the tangent from a fresh
+    Newton matrix (PayloadBranch), and the central difference of two converged solutions on the same mesh."""
+    from madl.ocp.indirect.branch import PayloadBranch
+
+    spec = _spec()
+    opts = dataclasses.replace(OPTIONS, payload_slope=True)
+    start = solve(spec.with_payload(0.5), opts)
+    assert start.payload_slope is not None and start.payload_slope.shape == (2 * start.x.shape[0], start.t[0::2].size)
+    branch = PayloadBranch(spec.with_payload(0.5), OPTIONS, start)
+    point = branch.points[0]
+    fresh = branch._unpack(point.tau_z / point.tau_m)[0]
+    scale = np.maximum(1.0, np.max(np.abs(fresh), axis=1, keepdims=True))
+    assert np.max(np.abs(start.payload_slope - fresh) / scale) < 1e-3
+    # a second method: the solutions at 0.5 ± d, on the start's mesh
+    fixed = dataclasses.replace(OPTIONS, refine=False)
+    d = 0.01
+    up, down = (solve(spec.with_payload(0.5 + s * d), fixed, guess=start) for s in (1, -1))
+    assert up.success and down.success and np.array_equal(up.t, start.t) and np.array_equal(down.t, start.t)
+    central = (np.vstack([up.x, up.lam]) - np.vstack([down.x, down.lam]))[:, 0::2] / (2 * d)
+    assert np.max(np.abs(start.payload_slope - central) / scale) < 1e-2
+    # it is the solver's alone: not saved with the trajectory, and a prediction from it carries none
+    assert "payload_slope" not in repr(start)
+
+
+def test_a_start_gets_the_second_order_prediction_only_when_continued_from_the_last_one():
+    """TangentPredictors(second_order=True) uses the old start as the new one's previous point only when the new
+    start is at a payload it predicted, on the same mesh nodes (continued from it), never for another start."""
+    from madl.ocp.indirect.branch import TangentPredictors
+
+    spec = _spec()
+    a = solve(spec.with_payload(0.5), OPTIONS)
+    predictors = TangentPredictors(OPTIONS, second_order=True)
+    to_b = predictors(spec.with_payload(0.5), a, 0.55)
+    assert "curvature" not in to_b.message  # the first start has no previous point
+    b = solve(spec.with_payload(0.55), OPTIONS, guess=to_b)
+    assert b.success and np.all(np.isin(a.t[0::2], b.t[0::2]))  # a's mesh, refined at most
+    assert "curvature through 0.5 kg" in predictors(spec.with_payload(0.55), b, 0.6).message
+    # a cold solve at a payload it never predicted: first order
+    c = solve(spec.with_payload(0.7), OPTIONS)
+    assert "curvature" not in predictors(spec.with_payload(0.7), c, 0.75).message
+    # and without second_order, never
+    plain = TangentPredictors(OPTIONS)
+    plain(spec.with_payload(0.5), a, 0.55)
+    assert "curvature" not in plain(spec.with_payload(0.55), b, 0.6).message
+
+
 def test_the_other_extremal_route_is_skipped_when_its_nlp_would_not_fit_in_memory(monkeypatch):
     """Two modes per link on case 1 the route's NLP reached 10.1 GB; above ``route_memory_gb`` it is not built."""
     import sys

@@ -40,9 +40,9 @@ def continued(rigid_bounded):
 
     real = branch.tangent_predictor
 
-    def recording(spec, options, start):
+    def recording(spec, options, start, previous=None):
         PREDICTED_FROM.append(start)
-        return real(spec, options, start)
+        return real(spec, options, start, previous=previous)
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(branch, "tangent_predictor", recording)

@@ -173,6 +173,9 @@ class Trajectory:
     replay: Replay | None = None
     solver_stats: dict = field(default_factory=dict)
     clearance: dict | None = None  # madl.ocp.avoidance.clearance_report, with obstacles
+    # dy/dm at the mesh nodes t[0::2] (indirect, IndirectOptions.payload_slope): the payload searches' next
+    # prediction; neither saved nor compared
+    payload_slope: np.ndarray | None = field(default=None, repr=False, compare=False, metadata={"transient": True})
 
     @property
     def success(self) -> bool:

@@ -183,7 +183,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     if not m_max > m_min:
         raise InputError(f"m_max (--m-max) = {m_max} kg: must be > m_min (--m-min) = {m_min} kg")
     # a failed step is halved at once: the cold route from a saturated guess (unbounded first) never rescued one
-    opts = dataclasses.replace(options or IndirectOptions(), saturated_fallback=False)
+    # (and every converged solve brings its own tangent, from the solver's last LU)
+    opts = dataclasses.replace(options or IndirectOptions(), saturated_fallback=False, payload_slope=True)
     say = progress or (lambda text: None)
     base = spec.with_bounds(True)
     model = spec.model

@@ -241,8 +241,9 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
     solver. Each solve is warm-started from the nearest converged payload; with the indirect solver and
     ``predictor``, from that solution moved along its branch's tangent to the new payload
-    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start; the plain solution when the tangent
-    does not exist).
+    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start, and second order, through the start
+    before it as well, when the start was continued from it; the plain solution when the tangent does not exist).
+    The solves keep their tangent (``IndirectOptions.payload_slope``): no Newton matrix is built for it later.
     When that fails, in this order:
 
     1. natural continuation from there with an adaptive step: halved after a failed step (down to
@@ -281,11 +282,15 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     def run(m, guess=None, opts=None):
         return solve(base.with_payload(m), opts or options, guess=guess, raise_on_failure=False)
 
-    if indirect:  # the last start's tangent predictor: a step that fails is retried from the same tangent
+    if indirect:  # the last start's predictor: a step that fails is retried from the same tangent
         from madl.ocp.indirect import IndirectOptions
         from madl.ocp.indirect.branch import TangentPredictors
 
-        predictors = TangentPredictors(options or IndirectOptions())
+        # second order on the unbounded branch this search follows: from a start reached from the one before it,
+        # the quadratic through both (measured, two modes per link: a Newton matrix less per 0.25 kg step)
+        predictors = TangentPredictors(options or IndirectOptions(), second_order=True)
+        # every converged solve brings its own tangent, from the solver's last LU: no Newton matrix for it later
+        options = dataclasses.replace(options or IndirectOptions(), payload_slope=True)
 
     def predicted(traj, m):
         """``traj`` moved to m along its branch's tangent, or ``traj`` itself where there is no tangent (at a

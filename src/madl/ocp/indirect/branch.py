@@ -51,6 +51,11 @@ __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe"
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
 CONTRACTING = 0.3
+# a second-order prediction is used up to this multiple of the distance between its two points. Measured, case 1,
+# two modes per link, bending damped (β = 1.2e-4 s), touch search's unbounded branch: one step on from two points
+# 0.125 or 0.25 kg apart, it converged with 2 Newton matrices where the tangent's needed 3 (to 2.0, 2.5, 3.75 and
+# 5.0 kg); two steps on (0.5 kg), once where the tangent's failed (2.75 kg) and failed with it twice (4.0, 5.25 kg)
+SECOND_ORDER_REACH = 2.0
 THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
 
 
@@ -168,30 +173,9 @@ class PayloadBranch:
         return self._p_cache[key]
 
     def _funs(self, m: float):
-        p = self._p(m)
-        n, nx, k, fns, bcs, x0 = self.n, self.nx, self.k, self.fns, self.bcs, self.spec.x0
+        from madl.ocp.indirect.solver import collocation_closures
 
-        s = self.s
-
-        def fun(yy):
-            return fns.columns("ode", yy, p, s)
-
-        def jac_t(yy):
-            return fns.columns("ode_jac", yy, p, s).T.reshape(yy.shape[1], n, n)
-
-        da = np.zeros((nx, n))
-        da[:, :nx] = np.eye(nx)
-
-        def bc_a(ya):
-            return ya[:nx] - x0, da
-
-        def bc_b(yb, pp):
-            nu_ = pp if k else np.zeros(0)
-            res = np.array(bcs.bc_b(yb, nu_, p)).ravel()
-            db, dp = bcs.bc_b_jac(yb, nu_, p)
-            return res, np.array(db), np.array(dp).reshape(res.size, k)
-
-        return fun, jac_t, bc_a, bc_b
+        return collocation_closures(self.spec, self.fns, self.bcs, self._p(m), self.s)
 
     def _residual(self, z, m):
         fun, _, bc_a, bc_b = self._funs(m)
@@ -531,34 +515,73 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
         f"singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at {first.m:.4g} kg)"), branch
 
 
-def tangent_predictor(spec, options, start):
-    """The converged indirect solution ``start`` (at ``spec``'s payload) as a function of the payload, to first order.
+def tangent_predictor(spec, options, start, previous=None):
+    """The converged indirect solution ``start`` (at ``spec``'s payload) as a function of the payload.
 
-    Returns ``predict(m_new)``: ``start`` moved to ``m_new`` along its branch's tangent, a Trajectory for
-    ``guess=`` (its states and costates moved, everything else ``start``'s). The tangent costs one Newton
-    matrix, its LU and two residuals at the start, once: every later payload is a multiple of the same
-    derivative (measured, case 1, one mode per link: 0.3-0.4 s a tangent, recomputed after every failed step
-    from the same start before). See :func:`tangent_guess`.
+    Returns ``predict(m_new)``: ``start`` moved to ``m_new`` along its branch, a Trajectory for ``guess=``
+    (its states and costates moved, everything else ``start``'s). To first order, along the tangent:
+
+        y(m_new) ≈ y_b + δ·y'_b,    δ = m_new − m_b,    J·y'_b = −R_m at the start (m_b, y_b).
+
+    The tangent costs one Newton matrix, its LU and two residuals at the start, once: every later payload is a
+    multiple of the same derivative (measured, case 1, one mode per link: 0.3-0.4 s a tangent, recomputed after
+    every failed step from the same start before). A start solved with ``IndirectOptions(payload_slope=True)``
+    brings its own (the solver's last LU, refined: :func:`madl.ocp.indirect.solver.payload_slope`), and none is
+    computed here. See :func:`tangent_guess`.
+
+    ``previous``: a converged solution at another payload m_a on the same branch (the one ``start`` was
+    continued from). Then, for |δ| <= SECOND_ORDER_REACH·|m_b − m_a|, the quadratic through y_a with the
+    start's value and tangent:
+
+        y(m_new) ≈ y_b + δ·y'_b + δ²·c,    c = (y_a − y_b − (m_a − m_b)·y'_b) / (m_a − m_b)²,
+
+    whose error falls as δ³ instead of δ² (beyond that reach, extrapolating the curvature does more harm than
+    good, and the tangent alone is used). ``previous`` is interpolated onto the start's nodes if its mesh differs. It
+    is not used (first order) unless the tangent predicts it better than the start itself does (in the rms of each
+    unknown relative to its size): on one smooth branch the tangent's miss falls as (m_b − m_a)², the start's as
+    |m_b − m_a|.
 
     Raises RuntimeError when the start does not converge on its own mesh or its Newton matrix is singular
     (at a fold, where dy/dm does not exist).
     """
     from scipy.interpolate import CubicSpline
 
-    branch = PayloadBranch(spec, options, start)
-    point = branch.points[0]
-    if not np.isfinite(point.tau_m) or abs(point.tau_m) < 1e-12:
-        raise RuntimeError(f"the branch is vertical at {point.m:.4g} kg (a fold): no tangent in the payload")
-    dy_dm = branch._unpack(point.tau_z / point.tau_m)[0]
-    if not np.all(np.isfinite(dy_dm)):
-        raise RuntimeError("the tangent is not finite (singular Newton matrix)")
-    slope = CubicSpline(branch.t, dy_dm, axis=1)(start.t)  # dy/dm on the start's nodes
-    nx, m0 = branch.nx, point.m
+    nodes = start.t[0::2]
+    nx, m0 = start.x.shape[0], float(spec.payload[0])
+    dy_dm = start.payload_slope  # the solver's own (IndirectOptions.payload_slope), at the start's mesh nodes
+    if dy_dm is None or dy_dm.shape != (2 * nx, nodes.size) or abs(start.payload_kg - m0) > 1e-12:
+        branch = PayloadBranch(spec, options, start)
+        point = branch.points[0]
+        if not np.isfinite(point.tau_m) or abs(point.tau_m) < 1e-12:
+            raise RuntimeError(f"the branch is vertical at {point.m:.4g} kg (a fold): no tangent in the payload")
+        dy_dm, nodes = branch._unpack(point.tau_z / point.tau_m)[0], branch.t
+        if not np.all(np.isfinite(dy_dm)):
+            raise RuntimeError("the tangent is not finite (singular Newton matrix)")
+    slope = CubicSpline(nodes, dy_dm, axis=1)(start.t)  # dy/dm on the start's nodes and midpoints
+    y_b = np.vstack([start.x, start.lam])
+    curvature, reach = None, 0.0
+    if previous is not None and abs(previous.payload_kg - m0) > 1e-12 and previous.x.shape[0] == start.x.shape[0]:
+        y_a = np.vstack([previous.x, previous.lam])
+        if not np.array_equal(previous.t, start.t):
+            y_a = CubicSpline(previous.t * (start.tf / previous.tf), y_a, axis=1)(start.t)
+        h = previous.payload_kg - m0
+        miss = y_a - y_b - h * slope  # what the tangent leaves of the way back to the previous point
+        scale = np.maximum(1.0, np.max(np.abs(y_b), axis=1, keepdims=True))
+        # on one smooth branch the tangent goes part of the way back (its miss falls as h², the plain start's as h;
+        # measured, case 1, two modes per link, 0.125-0.25 kg apart: 0.12-0.61 of it in the rms); where it does
+        # not, the two points are not on one branch: first order
+        if np.all(np.isfinite(miss)) and np.sqrt(np.mean((miss / scale) ** 2)) < np.sqrt(np.mean(((y_a - y_b) / scale) ** 2)):
+            curvature, reach = miss / h**2, SECOND_ORDER_REACH * abs(h)
 
     def predict(m_new: float):
-        shift = (m_new - m0) * slope
-        return dataclasses.replace(start, x=start.x + shift[:nx], lam=start.lam + shift[nx:],
-                                   message=f"{start.message}; moved to {m_new:g} kg along the branch's tangent")
+        d = m_new - m0
+        shift = d * slope
+        how = "tangent"
+        if curvature is not None and abs(d) <= reach * (1 + 1e-12):
+            shift = shift + d**2 * curvature
+            how = f"tangent and the curvature through {previous.payload_kg:g} kg"
+        return dataclasses.replace(start, x=start.x + shift[:nx], lam=start.lam + shift[nx:], payload_slope=None,
+                                   message=f"{start.message}; moved to {m_new:g} kg along the branch's {how}")
 
     return predict
 
@@ -569,20 +592,35 @@ class TangentPredictors:
     Called with ``(spec at the start's payload, start, m_new)``: ``start`` moved to ``m_new`` along its tangent, or None
     where there is no tangent (a singular Newton matrix, or the start not converged on its mesh). A new start
     replaces the old one: the continuations step from one start until a step converges.
+
+    ``second_order``: when the new start is at a payload predicted from the old start and on the old start's
+    mesh nodes (a warm start continues on its guess's mesh, so it was reached from that prediction), the old
+    start is its ``previous`` point, and the predictions are quadratic within reach (:func:`tangent_predictor`).
     """
 
-    def __init__(self, options):
+    def __init__(self, options, second_order: bool = False):
         self.options = options
+        self.second_order = second_order
         self._start = None
         self._predict = None
+        self._asked: list[float] = []  # the payloads predicted from the current start
+
+    def _continued_from_current(self, start) -> bool:
+        """The new start is at a payload predicted from the current one, and its mesh nodes include the current
+        start's (a warm start continues on its guess's mesh, refining it at most): reached from that prediction."""
+        old = self._start
+        return (self.second_order and old is not None and any(abs(start.payload_kg - m) <= 1e-12 for m in self._asked)
+                and old.x.shape[0] == start.x.shape[0] and bool(np.all(np.isin(old.t[0::2], start.t[0::2]))))
 
     def __call__(self, spec, start, m_new: float):
         if start is not self._start:
-            self._start = start
+            previous = self._start if self._continued_from_current(start) else None
+            self._start, self._asked = start, []
             try:
-                self._predict = tangent_predictor(spec, self.options, start)
+                self._predict = tangent_predictor(spec, self.options, start, previous=previous)
             except RuntimeError:
                 self._predict = None
+        self._asked.append(float(m_new))
         return None if self._predict is None else self._predict(m_new)
 
 

@@ -42,7 +42,7 @@ from scipy.interpolate import CubicSpline
 
 from madl.errors import ConvergenceError, InputError
 from madl.ocp.direct import DirectOptions, Scheme, _check_options, initial_guess, solve_direct
-from madl.ocp.indirect.collocation import BvpResult, solve_collocation
+from madl.ocp.indirect.collocation import BvpResult, residual_vector, solve_collocation
 from madl.ocp.indirect.tpbvp import TpbvpFunctions, tpbvp_functions
 from madl.ocp.mesh import highest_frequency, intervals_for
 from madl.ocp.method import Method
@@ -51,7 +51,7 @@ from madl.ocp.result import RawSolution, SolveStatus, Trajectory
 from madl.ocp.verdict import finish
 
 __all__ = ["Engine", "Seed", "IndirectOptions", "solve_indirect", "boundary_functions", "nu_guess", "NODE_GROWTH",
-           "trajectory_from_bvp"]
+           "trajectory_from_bvp", "collocation_closures", "payload_slope"]
 
 
 class Engine(enum.Enum):
@@ -119,6 +119,11 @@ class IndirectOptions:
         optimum stays inside the envelopes. The solution is then the same trajectory to the width's effect,
         but on the bounded TPBVP's branch, which a payload continuation follows smoothly through the payload
         where a motor starts to saturate.
+    payload_slope
+        On success, also compute dy/dm at the mesh nodes (the branch's tangent in the payload, J·dy/dm = −R_m) with
+        the last Newton matrix the solver factorised, refined by a few residuals (:func:`payload_slope`), and keep it
+        in the Trajectory (``payload_slope``, not saved). The payload searches set it: their next prediction then
+        needs no fresh Newton matrix (measured, two modes per link: 2 s a tangent).
     saturated_fallback
         When the bounded solve from a saturated guess (at the final width) fails, take the route of a cold
         bounded solve from the same guess: unbounded, then every width. False: fail at once. A payload
@@ -144,6 +149,7 @@ class IndirectOptions:
     refine: bool = True
     bounded_always: bool = False
     saturated_fallback: bool = True
+    payload_slope: bool = False
 
     def __post_init__(self):
         _check_options(
@@ -153,7 +159,7 @@ class IndirectOptions:
         )
         if not isinstance(self.engine, Engine):
             raise InputError(f"IndirectOptions.engine = {self.engine!r}: must be an Engine ({', '.join(e.value for e in Engine)})")
-        for name in ("bounded_always", "saturated_fallback"):
+        for name in ("bounded_always", "saturated_fallback", "payload_slope"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"IndirectOptions.{name} = {getattr(self, name)!r}: must be True or False")
         if not self.saturation_widths or any(not (0 < w <= 1) for w in self.saturation_widths):
@@ -255,19 +261,16 @@ def _seed(spec: OcpSpec, options: IndirectOptions, guess: Trajectory | None, t: 
 # ------------------------------------------------------------------ one BVP solve
 
 
-def _run_bvp(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, t, y, nu, s, options, *, warm: bool,
-             refine: bool = True, tol: float | None = None) -> BvpResult:
-    p = spec.p
-    n = y.shape[0]
+def collocation_closures(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, p: np.ndarray, s: float):
+    """(fun, jac_t, bc_a, bc_b) of the TPBVP at parameters ``p`` and saturation width ``s``, as
+    :func:`~madl.ocp.indirect.collocation.solve_collocation` takes them."""
+    n = 2 * spec.layout.nx
     nx = n // 2
     k = bcs.n_params
     x0 = spec.x0
 
     def fun(yy):
         return fns.columns("ode", yy, p, s)
-
-    def jac(yy):
-        return fns.columns("ode_jac", yy, p, s).reshape(n, n, yy.shape[1], order="F")
 
     def jac_t(yy):  # (M, n, n) with [k] = J_kᵀ: the compiled output's own memory layout, no copy
         return fns.columns("ode_jac", yy, p, s).T.reshape(yy.shape[1], n, n)
@@ -283,6 +286,70 @@ def _run_bvp(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, t, y, nu, s, opt
 
     def bc_a(ya):
         return ya[:nx] - x0, da
+
+    return fun, jac_t, bc_a, bc_b
+
+
+def payload_slope(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, sol: BvpResult, s: float, *,
+                  rtol: float = 1e-4, max_iter: int = 12) -> np.ndarray | None:
+    """dy/dm at the nodes of the converged ``sol`` (n, M), from the solver's last factorised Newton matrix.
+
+    J·ẏ = −R_m, R_m the forward difference of the residual in the payload (as :class:`PayloadBranch` takes
+    it). The LU the solver kept is of the matrix at its last fresh Jacobian, a chord step or more before the
+    solution; iterative refinement, xₖ₊₁ = xₖ + LU⁻¹(R_m − J·xₖ) with J·xₖ a forward difference of the
+    residual, removes the difference (it contracts like the chord steps did). Each iteration costs a residual and
+    a solve with the LU instead of a new Newton matrix. None when there is no LU (another engine, a failure) or
+    the refinement does not reach ``rtol`` in ``max_iter`` iterations.
+    """
+    if sol.lu is None or not sol.success:
+        return None
+    m = float(spec.payload[0])
+    dm = 1e-5 * max(1.0, abs(m))
+    p0 = spec.p
+    p1 = spec.model.parameters([m + dm, float(spec.payload[1])])
+    fun0, _, bc_a0, bc_b0 = collocation_closures(spec, fns, bcs, p0, s)
+    fun1, _, bc_a1, bc_b1 = collocation_closures(spec, fns, bcs, p1, s)
+    n, M = sol.y.shape
+    nu = sol.p if bcs.n_params else np.zeros(0)
+    z = np.concatenate([sol.y.ravel(order="F"), nu])
+
+    def residual(zz, fun, bc_a, bc_b):
+        return residual_vector(fun, bc_a, bc_b, sol.x, zz[: n * M].reshape(n, M, order="F"), zz[n * M:])
+
+    r0 = residual(z, fun0, bc_a0, bc_b0)
+    r_m = (residual(z, fun1, bc_a1, bc_b1) - r0) / dm
+    x = sol.lu.solve(r_m)
+    size = np.concatenate([np.tile(np.maximum(1.0, np.max(np.abs(sol.y), axis=1)), M), np.ones(nu.size)])
+    last = np.inf
+    for _ in range(max_iter):
+        if not np.all(np.isfinite(x)):
+            return None
+        eps = 1e-7 / max(float(np.max(np.abs(x) / size)), 1e-300)  # a step of 1e-7 of each unknown's size
+        Jx = (residual(z + eps * x, fun0, bc_a0, bc_b0) - r0) / eps
+        dx = sol.lu.solve(r_m - Jx)
+        change = float(np.max(np.abs(dx) / size) / max(np.max(np.abs(x) / size), 1e-300))
+        x = x + dx
+        if change <= rtol:
+            return -x[: n * M].reshape(n, M, order="F")
+        if change > last:  # not contracting: the LU is too far from the solution's matrix
+            return None
+        last = change
+    return None
+
+
+def _run_bvp(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, t, y, nu, s, options, *, warm: bool,
+             refine: bool = True, tol: float | None = None) -> BvpResult:
+    p = spec.p
+    n = y.shape[0]
+    nx = n // 2
+    k = bcs.n_params
+    fun, jac_t, bc_a, bc_b = collocation_closures(spec, fns, bcs, p, s)
+
+    def jac(yy):
+        return fns.columns("ode_jac", yy, p, s).reshape(n, n, yy.shape[1], order="F")
+
+    da = np.zeros((nx, n))
+    da[:, :nx] = np.eye(nx)
 
     # at least 1.5 times the frequency-sized mesh: three modes per link need 18,088 nodes on case 1, more
     # than 600,000 unknowns allow
@@ -476,11 +543,14 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
                 s_final = s
                 if not sol.success:
                     break
+    slope = payload_slope(spec, fns, bcs, sol, s_final) if options.payload_slope and sol.success else None
+    sol.lu = None  # hundreds of MB at two modes per link: not kept beyond this solve
     wall = time.perf_counter() - start
     say("replaying the torques")
     raw = _raw_solution(spec, fns, sol, s_final, bounded_used, stages, seed_note, wall, omega_max, t_fine.size - 1,
                         options, bcs)
-    return finish(spec, raw, do_replay=options.replay, compile=options.compile)
+    traj = finish(spec, raw, do_replay=options.replay, compile=options.compile)
+    return traj if slope is None or not traj.success else dataclasses.replace(traj, payload_slope=slope)
 
 
 def _saturated_guess(spec, options: IndirectOptions, guess) -> bool:
