@@ -296,13 +296,14 @@ def test_inside_the_halving_loop_only_the_prediction_is_tried(near_the_fold, mon
 
     spec, _ = near_the_fold
     bounded = _spec(bounds=True)
-    guesses = []
+    guesses, second = [], []
     real = solve_module.solve
 
     def recording(sp, opts=None, guess=None, **kw):
         out = real(sp, opts, guess=guess, **kw)
         if guess is not None:
             guesses.append("predicted" if "along the branch's tangent" in guess.message else "plain")
+            second.append("curvature through" in guess.message)
             if abs(float(sp.payload[0]) - guess.payload_kg) > 0.3:  # a basin of 0.3 kg, whatever the start
                 return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED)
         return out
@@ -315,3 +316,5 @@ def test_inside_the_halving_loop_only_the_prediction_is_tried(near_the_fold, mon
     assert guesses[:2] == ["predicted", "plain"]  # the first warm start: both
     assert len(guesses) > 3 and set(guesses[2:]) == {"predicted"}, guesses
     assert attempt.payload_kg == 1.36 and attempt.converged and attempt.route is SeedRoute.CONTINUATION
+    # the first warm start is first order; inside the loop, a start continued from the one before is second order
+    assert not any(second[:2]) and any(second[2:]), second

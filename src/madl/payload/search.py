@@ -241,8 +241,9 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
     solver. Each solve is warm-started from the nearest converged payload; with the indirect solver and
     ``predictor``, from that solution moved along its branch's tangent to the new payload
-    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start, and second order, through the start
-    before it as well, when the start was continued from it; the plain solution when the tangent does not exist).
+    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start, and, once a long warm start has failed and
+    the search continues in shorter steps, second order through the start before it as well when the start was
+    continued from it; the plain solution when the tangent does not exist).
     The solves keep their tangent (``IndirectOptions.payload_slope``): no Newton matrix is built for it later.
     When that fails, in this order:
 
@@ -286,9 +287,13 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         from madl.ocp.indirect import IndirectOptions
         from madl.ocp.indirect.branch import TangentPredictors
 
-        # second order on the unbounded branch this search follows: from a start reached from the one before it,
-        # the quadratic through both (measured, two modes per link: a Newton matrix less per 0.25 kg step)
-        predictors = TangentPredictors(options or IndirectOptions(), second_order=True)
+        # second order (the quadratic through a start and the one it was reached from) once a long warm start has
+        # failed and the search continues in shorter steps: there the branch curves at the scale of a step, and
+        # the curvature pays (measured, two modes per link, bending damped: steps of 0.125-0.25 kg, a Newton matrix
+        # less per step, 31 solves instead of 35). Not before: with one mode per link the 0.5 kg march converges
+        # from the tangent, and the quadratic through points 0.5 kg apart failed twice where it had converged
+        # (20 solves instead of 18)
+        predictors = TangentPredictors(options or IndirectOptions())
         # every converged solve brings its own tangent, from the solver's last LU: no Newton matrix for it later
         options = dataclasses.replace(options or IndirectOptions(), payload_slope=True)
 
@@ -415,6 +420,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                                   continued_from_kg=near.payload_kg, model=model)
             step = 0.5 * span
         # continue in the payload from the converged neighbour, halving the step after each failure
+        if indirect:
+            predictors.second_order = True
         base_m, base_traj = near.payload_kg, near.trajectory
         streak, longest = 0, 0.0
         while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:

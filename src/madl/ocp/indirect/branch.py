@@ -593,9 +593,10 @@ class TangentPredictors:
     where there is no tangent (a singular Newton matrix, or the start not converged on its mesh). A new start
     replaces the old one: the continuations step from one start until a step converges.
 
-    ``second_order``: when the new start is at a payload predicted from the old start and on the old start's
-    mesh nodes (a warm start continues on its guess's mesh, so it was reached from that prediction), the old
-    start is its ``previous`` point, and the predictions are quadratic within reach (:func:`tangent_predictor`).
+    ``second_order`` (an attribute a search may switch on as it goes): when the new start is at a payload predicted
+    from the old start and on the old start's mesh nodes (a warm start continues on its guess's mesh, so it was
+    reached from that prediction), the old start is its ``previous`` point, and the predictions are quadratic
+    within reach (:func:`tangent_predictor`).
     """
 
     def __init__(self, options, second_order: bool = False):
