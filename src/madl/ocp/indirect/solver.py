@@ -297,9 +297,11 @@ def payload_slope(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, sol: BvpRes
     J·ẏ = −R_m, R_m the forward difference of the residual in the payload (as :class:`PayloadBranch` takes
     it). The LU the solver kept is of the matrix at its last fresh Jacobian, a chord step or more before the
     solution; iterative refinement, xₖ₊₁ = xₖ + LU⁻¹(R_m − J·xₖ) with J·xₖ a forward difference of the
-    residual, removes the difference (it contracts like the chord steps did). Each iteration costs a residual and
-    a solve with the LU instead of a new Newton matrix. None when there is no LU (another engine, a failure) or
-    the refinement does not reach ``rtol`` in ``max_iter`` iterations.
+    residual, removes the difference where that LU is close enough to the solution's matrix. Each iteration costs
+    a residual and a solve with the LU instead of a new Newton matrix. None when there is no LU (another engine,
+    a failure), or the refinement stops contracting or does not reach ``rtol`` in ``max_iter`` iterations
+    (measured, damped two-mode touch search on case 1: 7 of 26 solves, those that had ended on long runs of chord
+    steps; the caller then computes the tangent afresh).
     """
     if sol.lu is None or not sol.success:
         return None
