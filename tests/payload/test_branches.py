@@ -176,9 +176,9 @@ def test_the_second_order_predictor_is_third_order_accurate():
         assert "curvature through" in guess.message
         err_first.append(miss(first(0.5 + h)))
         err_second.append(miss(guess))
-        # beyond twice the distance between the two points, the tangent alone
-        far = second(0.5 + 2.5 * h)
-        assert "curvature" not in far.message and np.array_equal(far.x, first(0.5 + 2.5 * h).x)
+        # farther on than the distance between the two points, the tangent alone
+        far = second(0.5 + 1.5 * h)
+        assert "curvature" not in far.message and np.array_equal(far.x, first(0.5 + 1.5 * h).x)
     assert err_second[0] < 0.7 * err_first[0] and err_second[1] < 0.4 * err_first[1]
     assert 3.0 < err_first[0] / err_first[1] < 5.5  # second order
     assert 6.0 < err_second[0] / err_second[1] < 11.0  # third order

@@ -52,10 +52,12 @@ __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe"
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
 CONTRACTING = 0.3
 # a second-order prediction is used up to this multiple of the distance between its two points. Measured, case 1,
-# two modes per link, bending damped (β = 1.2e-4 s), touch search's unbounded branch: one step on from two points
-# 0.125 or 0.25 kg apart, it converged with 2 Newton matrices where the tangent's needed 3 (to 2.0, 2.5, 3.75 and
-# 5.0 kg); two steps on (0.5 kg), once where the tangent's failed (2.75 kg) and failed with it twice (4.0, 5.25 kg)
-SECOND_ORDER_REACH = 2.0
+# two modes per link, bending damped (β = 1.2e-4 s), the touch search's unbounded branch: one step on, from two
+# points 0.25 kg apart, it converged with 2 Newton matrices where the tangent needed 3 (to 2.5, 3.75 and 5.0 kg).
+# Two steps on, nonlinear links: it converged once where the tangent failed (2.75 kg) and failed with it twice (4.0,
+# 5.25 kg); linear links, from points 0.125 kg apart: it failed at each of 2.5, 3.0, 3.5 and 4.0 kg, where the
+# tangent converged (56 solves instead of 43 for the search)
+SECOND_ORDER_REACH = 1.0
 THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
 
 
@@ -535,7 +537,7 @@ def tangent_predictor(spec, options, start, previous=None):
 
         y(m_new) ≈ y_b + δ·y'_b + δ²·c,    c = (y_a − y_b − (m_a − m_b)·y'_b) / (m_a − m_b)²,
 
-    whose error falls as δ³ instead of δ² (beyond that reach, extrapolating the curvature does more harm than
+    whose error falls as δ³ instead of δ² (beyond that reach, extrapolating the curvature did more harm than
     good, and the tangent alone is used). ``previous`` is interpolated onto the start's nodes if its mesh differs. It
     is not used (first order) unless the tangent predicts it better than the start itself does (in the rms of each
     unknown relative to its size): on one smooth branch the tangent's miss falls as (m_b − m_a)², the start's as
