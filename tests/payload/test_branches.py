@@ -176,9 +176,9 @@ def test_the_second_order_predictor_is_third_order_accurate():
         assert "curvature through" in guess.message
         err_first.append(miss(first(0.5 + h)))
         err_second.append(miss(guess))
-        # farther on than the distance between the two points, the tangent alone
-        far = second(0.5 + 1.5 * h)
-        assert "curvature" not in far.message and np.array_equal(far.x, first(0.5 + 1.5 * h).x)
+        # beyond twice the distance between the two points, the tangent alone
+        far = second(0.5 + 2.5 * h)
+        assert "curvature" not in far.message and np.array_equal(far.x, first(0.5 + 2.5 * h).x)
     assert err_second[0] < 0.7 * err_first[0] and err_second[1] < 0.4 * err_first[1]
     assert 3.0 < err_first[0] / err_first[1] < 5.5  # second order
     assert 6.0 < err_second[0] / err_second[1] < 11.0  # third order
@@ -309,7 +309,7 @@ def test_inside_the_halving_loop_only_the_prediction_is_tried(near_the_fold, mon
         return out
 
     monkeypatch.setattr(solve_module, "solve", recording)
-    evaluate = touch_evaluator(bounded, OPTIONS, arclength=False, other_extremal=False)
+    evaluate = touch_evaluator(bounded, OPTIONS, arclength=False, other_extremal=False, second_order=True)
     start = solve(spec.with_payload(0.5), OPTIONS)
     near = Attempt.of(0.5, start, SeedRoute.DEFAULT, model=spec.model)
     attempt = evaluate(1.36, near)  # 0.86 kg away: the first warm start fails, both ways, then 0.43 kg

@@ -235,15 +235,18 @@ ROUTE_MEMORY_GB = 4.0
 
 def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int = 20,
                     arclength: bool = True, other_extremal: bool = True, predictor: bool = True,
-                    route_memory_gb: float | None = ROUTE_MEMORY_GB) -> Evaluator:
+                    route_memory_gb: float | None = ROUTE_MEMORY_GB, second_order: bool = False) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
 
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
     solver. Each solve is warm-started from the nearest converged payload; with the indirect solver and
     ``predictor``, from that solution moved along its branch's tangent to the new payload
-    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start, and, once a long warm start has failed and
-    the search continues in shorter steps, second order through the start before it as well when the start was
-    continued from it; the plain solution when the tangent does not exist).
+    (:func:`madl.ocp.indirect.branch.tangent_predictor`, one tangent per start; the plain solution when the tangent does
+    not exist). With ``second_order``, once a long warm start has failed and the search continues in shorter steps,
+    a start continued from the one before it is predicted through both (the quadratic). Off by default: measured on
+    case 1, two modes per link, bending damped, it took the nonlinear links' search from 35 solves to 31, and the
+    linear links' from 43 to 56 (from points 0.125 kg apart, the 0.25 kg steps it predicted failed where the
+    tangent's converged); with one mode per link, used from the first step, 18 to 20.
     The solves keep their tangent (``IndirectOptions.payload_slope``): no Newton matrix is built for it later.
     When that fails, in this order:
 
@@ -287,12 +290,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         from madl.ocp.indirect import IndirectOptions
         from madl.ocp.indirect.branch import TangentPredictors
 
-        # second order (the quadratic through a start and the one it was reached from) once a long warm start has
-        # failed and the search continues in shorter steps: there the branch curves at the scale of a step, and
-        # the curvature pays (measured, two modes per link, bending damped: steps of 0.125-0.25 kg, a Newton matrix
-        # less per step, 31 solves instead of 35). Not before: with one mode per link the 0.5 kg march converges
-        # from the tangent, and the quadratic through points 0.5 kg apart failed twice where it had converged
-        # (20 solves instead of 18)
+        # (``second_order``: the quadratic through a start and the one it was reached from, once a long warm start
+        # has failed and the search continues in shorter steps; off by default, see the docstring)
         predictors = TangentPredictors(options or IndirectOptions())
         # every converged solve brings its own tangent, from the solver's last LU: no Newton matrix for it later
         options = dataclasses.replace(options or IndirectOptions(), payload_slope=True)
@@ -420,7 +419,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                                   continued_from_kg=near.payload_kg, model=model)
             step = 0.5 * span
         # continue in the payload from the converged neighbour, halving the step after each failure
-        if indirect:
+        if indirect and second_order:
             predictors.second_order = True
         base_m, base_traj = near.payload_kg, near.trajectory
         streak, longest = 0, 0.0

@@ -53,11 +53,10 @@ __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe"
 CONTRACTING = 0.3
 # a second-order prediction is used up to this multiple of the distance between its two points. Measured, case 1,
 # two modes per link, bending damped (β = 1.2e-4 s), the touch search's unbounded branch: one step on, from two
-# points 0.25 kg apart, it converged with 2 Newton matrices where the tangent needed 3 (to 2.5, 3.75 and 5.0 kg).
-# Two steps on, nonlinear links: it converged once where the tangent failed (2.75 kg) and failed with it twice (4.0,
-# 5.25 kg); linear links, from points 0.125 kg apart: it failed at each of 2.5, 3.0, 3.5 and 4.0 kg, where the
-# tangent converged (56 solves instead of 43 for the search)
-SECOND_ORDER_REACH = 1.0
+# points 0.25 kg apart, it converged with 2 Newton matrices where the tangent needed 3 (to 2.5, 3.75 and 5.0 kg);
+# two steps on, once where the tangent failed (2.75 kg). The nonlinear links' search took 31 solves with 2, 35 with 1.
+# Linear links did worse with it either way (touch_evaluator's second_order)
+SECOND_ORDER_REACH = 2.0
 THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
 
 
