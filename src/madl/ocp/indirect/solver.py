@@ -300,7 +300,7 @@ def payload_slope(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, sol: BvpRes
     residual, removes the difference where that LU is close enough to the solution's matrix. Each iteration costs
     a residual and a solve with the LU instead of a new Newton matrix. None when there is no LU (another engine,
     a failure), or the refinement stops contracting or does not reach ``rtol`` in ``max_iter`` iterations
-    (measured, damped two-mode touch search on case 1: 7 of 26 solves, those that had ended on long runs of chord
+    (measured, damped two-mode touch search on case 1: 9 of 29 solves, those that had ended on long runs of chord
     steps; the caller then computes the tangent afresh).
     """
     if sol.lu is None or not sol.success:
