@@ -231,6 +231,15 @@ def test_a_start_gets_the_second_order_prediction_only_when_continued_from_the_l
     assert "curvature" not in plain(spec.with_payload(0.55), b, 0.6).message
 
 
+def test_the_new_switches_reject_what_is_not_a_boolean():
+    from madl.errors import InputError
+
+    with pytest.raises(InputError, match=r"second_order = 'yes': must be True or False"):
+        touch_evaluator(_spec(bounds=True), OPTIONS, second_order="yes")
+    with pytest.raises(InputError, match=r"IndirectOptions.payload_slope = 1: must be True or False"):
+        IndirectOptions(payload_slope=1)
+
+
 def test_the_other_extremal_route_is_skipped_when_its_nlp_would_not_fit_in_memory(monkeypatch):
     """Two modes per link on case 1 the route's NLP reached 10.1 GB; above ``route_memory_gb`` it is not built."""
     import sys

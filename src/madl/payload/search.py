@@ -277,6 +277,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
 
     if route_memory_gb is not None and not (math.isfinite(route_memory_gb) and route_memory_gb > 0):
         raise InputError(f"route_memory_gb = {route_memory_gb}: must be a finite number of GB > 0 (or None: no limit)")
+    if not isinstance(second_order, bool):
+        raise InputError(f"second_order = {second_order!r}: must be True or False")
     if spec.bounds is None:
         raise InputError("actuators: the touch criterion needs motor envelopes ([actuators] stall_torque, slope)")
     base = spec.with_bounds(False)
