@@ -119,7 +119,7 @@ def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
     J = newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp).toarray()
 
     z = np.concatenate([y.ravel(order="F"), p])
-    # the first and last nodes, the seam between the assembly's chunks (1024 intervals), the parameter
+    # the first and last nodes, a seam between the assembly's chunks (every 128 intervals), the parameter
     cols = np.unique(np.clip(np.concatenate([np.arange(0, 12), np.arange(3 * 1022, 3 * 1027),
                                              np.arange(3 * m - 9, 3 * m + 1)]), 0, 3 * m))
     eps = 1e-6

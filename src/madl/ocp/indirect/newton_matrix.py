@@ -60,8 +60,10 @@ def _pattern(*key) -> _Pattern:
     return _PATTERNS[key]
 
 
-# intervals per chunk of the threaded Newton-matrix assembly (a chunk's blocks stay in cache-friendly sizes)
-_CHUNK = 1024
+# intervals per chunk of the threaded Newton-matrix assembly: a chunk's blocks and temporaries stay in the cache
+# (measured, two modes per link, 9107 nodes, one thread: blocks and band writes 0.22 s a matrix at 128, 0.37-0.45 s
+# at 1024; the same band to the bit)
+_CHUNK = 128
 
 
 def _blocks(jac_t, t, y, ym, write) -> None:
