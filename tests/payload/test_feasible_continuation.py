@@ -247,3 +247,28 @@ def test_linear_links_cross_into_saturation_and_reach_the_fold_a_second_route_fi
     assert res.payload_max_kg <= _fold(res).payload_kg <= res.payload_max_kg + 0.2
     assert res.trajectory.replay.h <= spec.epsilon and res.trajectory.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
     assert any(a.payload_kg == a.continued_from_kg and a.route is SeedRoute.CONTINUATION for a in res.attempts)
+
+
+def test_below_saturation_the_start_that_rescued_a_step_goes_first(rigid_bounded, monkeypatch):
+    """Below the rigid touch MADL (7.58 kg) the steps start from the plain solution, then from the prediction.
+    Made to fail from every plain solution (as at two modes per link, damped: 0 of 39), the search tries the
+    plain one once: after the prediction has rescued that step, the prediction goes first."""
+    import sys
+
+    solve_module = sys.modules["madl.ocp.solve"]
+    real = solve_module.solve
+    starts = []
+
+    def plain_fails(spec, options=None, *, guess=None, **kw):
+        out = real(spec, options, guess=guess, **kw)
+        kind = None if guess is None else ("prediction" if "along the branch" in guess.message else "plain")
+        starts.append(kind)
+        if kind == "plain":
+            return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED)
+        return out
+
+    monkeypatch.setattr(solve_module, "solve", plain_fails)
+    res = feasible_by_continuation(rigid_bounded, m_max=6.0)
+    assert res.status is PayloadStatus.M_MAX, res.message
+    assert starts[:3] == [None, "plain", "prediction"]
+    assert starts.count("plain") == 1 and starts.count("prediction") >= 3, starts

@@ -214,6 +214,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     predicted = TangentPredictors(opts)
 
     m, h, failed_at, end, bridges, polish_note, rebound_at = m_min, step, None, None, 0, "", None
+    prefer_prediction = False  # below saturation: the prediction before the plain solution (see the steps)
     while m < m_max:
         if h < e:
             # natural continuation failed down to e: follow the branch by pseudo-arclength to the payload that
@@ -238,16 +239,21 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         rebound = False
         saturated_start = _on_bounded_branch(traj)
         if not saturated_start:
-            # below saturation the plain solution first, then the tangent's prediction: measured on case 1 (one
-            # mode per link, 0.5-6.8 kg, steps of 0.5-2.5 kg) the plain one converged 5 times where the
-            # prediction had failed, the prediction once where the plain one failed
-            out, n = solve(base.with_payload(m_new), opts, guess=traj, raise_on_failure=False), 1
-            tried = [out]
-            if not out.success:
-                guess = predicted(base.with_payload(m), traj, m_new)
-                if guess is not None:  # (None: no tangent, a singular Newton matrix)
-                    out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), 2
-                    tried.append(out)
+            # below saturation two starts, first the one that last converged where the other had failed (at first
+            # the plain solution). Measured on case 1: one mode per link (0.5-6.8 kg, steps of 0.5-2.5 kg), the plain
+            # one converged 5 times where the prediction had failed, the prediction once where the plain one failed;
+            # two modes per link, damped (0.5-6 kg), the plain one never converged (0 of 39), the prediction 24 of 39
+            out, n, tried = None, 0, []
+            for kind in (("prediction", "plain") if prefer_prediction else ("plain", "prediction")):
+                guess = traj if kind == "plain" else predicted(base.with_payload(m), traj, m_new)
+                if guess is None:  # (no tangent, a singular Newton matrix)
+                    continue
+                out, n = solve(base.with_payload(m_new), opts, guess=guess, raise_on_failure=False), n + 1
+                tried.append(out)
+                if out.success:
+                    if n == 2:  # the second start converged where the first had failed: it goes first from now on
+                        prefer_prediction = kind == "prediction"
+                    break
             rebound = not out.success and any(_widths_failed(o) for o in tried)
         else:
             # from a saturated start only the prediction: the plain solution never converged where the
