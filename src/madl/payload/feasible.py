@@ -136,8 +136,9 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     """The feasible MADL by continuation: bounded minimum-effort solves, heavier and heavier, to where they end.
 
     Every payload is an indirect solve with the motor envelopes imposed (smooth saturation). Below
-    saturation it starts from the last converged one, then from that one moved along its branch's tangent
-    (:func:`madl.ocp.indirect.branch.tangent_predictor`); from a saturated one only from the prediction, on the
+    saturation it starts from the last converged one and from that one moved along its branch's tangent
+    (:func:`madl.ocp.indirect.branch.tangent_predictor`), first from the one of the two that last converged
+    where the other had failed (the plain one at first); from a saturated one only from the prediction, on the
     last one's mesh, refined only when the replay misses. Where a step from an unsaturated one converges
     unbounded and fails in the widths' continuation, that start is solved again on the bounded TPBVP
     (``bounded_always``) and the steps follow its branch (measured: linear links, one mode per link, from
