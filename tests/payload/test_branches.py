@@ -82,6 +82,24 @@ def test_a_probe_that_does_not_meet_a_fold_lands_on_the_payload(near_the_fold):
                                atol=1e-3)
 
 
+def test_a_probe_s_outcome_does_not_depend_on_the_clock(near_the_fold, monkeypatch):
+    """Its budget counts Newton matrices at a modelled cost, not seconds: a clock that jumps by an hour at every
+    reading changes nothing (with a wall-clock budget, a loaded machine once stopped a probe 1.5 g short of its
+    target at two modes per link). A budget smaller than one matrix stops it at once, and says so."""
+    import itertools
+
+    import madl.ocp.indirect.branch as branch_module
+
+    spec, traj = near_the_fold
+    hours = itertools.count(step=3600.0)
+    monkeypatch.setattr(branch_module.time, "perf_counter", lambda: next(hours))
+    point, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=0.05)
+    assert end is None and point is not None and point.m == 1.3
+    point, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=0.05, budget_s=1e-12)
+    assert point is None and end.kind is BranchEndKind.STALLED and end.steps == 0
+    assert "Newton matrices, a budget of 1e-12 s" in end.message, end.message
+
+
 @pytest.mark.slow
 def test_the_touch_search_passes_the_fold_and_ends_on_a_bound():
     spec = _spec(bounds=True)
