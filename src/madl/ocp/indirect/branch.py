@@ -43,7 +43,7 @@ from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
 from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_residuals, residual_vector
-from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
+from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix, newton_matrix_seconds
 from scipy.interpolate import CubicHermiteSpline
 
 __all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
@@ -448,16 +448,6 @@ def _ratio(sig: float, sigma0: float) -> float:
     return sig / sigma0 if sigma0 > 0 else float("nan")
 
 
-def newton_matrix_seconds(nodes: int, n: int) -> float:
-    """What one Newton matrix (its Jacobian blocks and band LU) costs, in seconds of the 2-core reference machine.
-
-    A model, not a timing (so that a budget of them does not depend on the machine's load): the band LU grows
-    as nodes·n³. Measured on paper case 1: about 2 s for 9107 nodes of n = 38 (two modes per link) and
-    0.25 s for 2623 nodes of n = 30 (one); 4e-9·nodes·n³ gives 2.0 and 0.28 s.
-    """
-    return 4.0e-9 * nodes * n**3
-
-
 def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_steps: int = 60,
           min_step: float = 1e-6, budget_s: float = 180.0,
           vertical_tau_m: float | None = None) -> tuple[BranchPoint | None, BranchEnd | None, "PayloadBranch | None"]:
@@ -466,10 +456,11 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
     Pseudo-arclength steps, halved when the corrector fails and grown by 1.3 after a success, until
     the branch passes ``target_kg`` (then (the point at target_kg, None, branch)), turns back at a fold,
     or stalls ((None, BranchEnd, branch)). It stalls after ``max_steps`` steps, or when its Newton matrices
-    have cost ``budget_s`` seconds of the reference machine by :func:`newton_matrix_seconds`: a count, not the
-    clock, so the outcome does not depend on the machine's load (measured with the clock, two modes per link,
-    on a loaded machine: the probe stopped at 8.6042 kg, 1.5 g short of the payload it had to reach, where an
-    earlier run had passed it). Measured on a one-link linear arm (EI = 60 N·m², one mode;
+    have cost ``budget_s`` seconds of the reference machine by
+    :func:`~madl.ocp.indirect.newton_matrix.newton_matrix_seconds`: a count, not the clock, so the outcome
+    does not depend on the machine's load (measured with the clock, two modes per link, on a loaded machine:
+    the probe stopped at 8.6042 kg, 1.5 g short of the payload it had to reach, where an earlier run had
+    passed it). Measured on a one-link linear arm (EI = 60 N·m², one mode;
     tests/payload/test_branches.py): natural continuation stalls at 1.367 kg with 1/128 kg steps; the
     arclength steps shrink to 1e-4 around the turn at 1.3722 kg, where τ_m changes sign and the scaled
     σ_min falls from 2.5e-4 to 4e-6, and then follow the other side of the fold back to lighter payloads.
@@ -525,8 +516,7 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
         ds *= 1.3
     last = branch.points[-1]
     spent = (f"{steps} steps, the most allowed" if steps >= max_steps else
-             f"{branch.stats['factorizations']} Newton matrices, a budget of {budget_s:g} s at "
-             f"{newton_matrix_seconds(branch.t.size, branch.n):.2g} s each")
+             f"{branch.stats['factorizations']} Newton matrices, a budget of {budget_s:g} s at {per_matrix:.2g} s each")
     sig = branch.sigma_min(last)
     return None, BranchEnd(
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,

@@ -13,7 +13,7 @@ import time
 import numpy as np
 from scipy.sparse import csc_matrix
 
-__all__ = ["newton_matrix", "BandLU"]
+__all__ = ["newton_matrix", "BandLU", "newton_matrix_seconds"]
 
 
 class _Pattern:
@@ -198,3 +198,14 @@ class BandLU:
         if info != 0:
             raise RuntimeError(f"dgbtrs: argument {-info} had an illegal value")
         return x
+
+
+def newton_matrix_seconds(nodes: int, n: int) -> float:
+    """What one Newton matrix (its Jacobian blocks and band LU) costs, in seconds of the 2-core reference machine.
+
+    A model, not a timing (so that a budget of them does not depend on the machine's load): the band LU grows
+    as nodes·n³. Measured on paper case 1: about 2 s for 9107 nodes of n = 38 (two modes per link) and
+    0.25 s for 2623 nodes of n = 30 (one); 4e-9·nodes·n³ gives 2.0 and 0.28 s. (The Newton iteration's chord
+    rule models the same matrix in chord steps instead: :func:`madl.ocp.indirect.collocation.jacobian_cost_in_steps`.)
+    """
+    return 4.0e-9 * nodes * n**3
