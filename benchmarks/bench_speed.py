@@ -289,4 +289,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:  # Ctrl-C: the running problem's child got it too and stops; no JSON is written
+        print("bench_speed: interrupted; no JSON written", file=sys.stderr)
+        sys.exit(130)
