@@ -208,6 +208,38 @@ def _fold(res):
     return next(a.branch_end for a in reversed(res.attempts) if a.branch_end)
 
 
+def test_where_natural_steps_fail_again_after_a_bridge_the_branch_is_followed_to_its_fold(rigid_bounded, continued,
+                                                                                        monkeypatch):
+    """Natural continuation made to fail from every start at 10 kg or more (as the damped one-mode search's
+    saturated steps did from 19.6 kg on, at 0.1 kg: 10 bridges of 0.1 kg, then a lower bound). After one bridge
+    and one more failure, one pseudo-arclength probe follows the branch to its fold, and a bounded solve from its
+    heaviest point is the MADL: within e of the fold the undisturbed search locates."""
+    import sys
+
+    solve_module = sys.modules["madl.ocp.solve"]
+    real = solve_module.solve
+
+    def failing(spec, options=None, *, guess=None, **kw):
+        out = real(spec, options, guess=guess, **kw)
+        if guess is not None and float(spec.payload[0]) >= 10.0 and "by pseudo-arclength" not in guess.message:
+            return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED)
+        return out
+
+    monkeypatch.setattr(solve_module, "solve", failing)
+    e = 0.1
+    res = feasible_by_continuation(rigid_bounded, e=e)
+    assert res.status is PayloadStatus.BOUND, res.message
+    arclength = [a for a in res.attempts if a.route is SeedRoute.ARCLENGTH]
+    assert arclength[0].allowed and arclength[0].continued_from_kg < 10.0 <= arclength[0].payload_kg
+    assert len(arclength) <= 1 + 3  # one bridge, then at most LANDINGS solves from the branch's heaviest points
+    fold = _fold(res)
+    assert fold.kind is BranchEndKind.FOLD
+    assert fold.payload_kg == pytest.approx(_fold(continued).payload_kg, rel=1e-4)
+    assert res.payload_max_kg <= fold.payload_kg <= res.payload_max_kg + e
+    t = res.trajectory
+    assert t.replay.h <= rigid_bounded.epsilon and t.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
+
+
 def test_the_bounded_tpbvp_carries_the_search_where_the_widths_fail(rigid_bounded, continued, monkeypatch):
     """Above rigid case 1's touch MADL (7.58 kg) the widths' continuation from an unbounded solution is made to
     fail, as it does for linear links (5.40-5.57 kg): the start re-solved on the bounded TPBVP carries on."""

@@ -126,6 +126,31 @@ def _widths_failed(traj) -> bool:
 # stretches of the branch a search bridges by pseudo-arclength where natural continuation failed
 MAX_BRIDGES = 10
 
+# branch points tried when a probe followed the branch to its end: the heaviest, then each at least e/4 lighter
+LANDINGS = 3
+
+
+def _land_heaviest(base, opts, branch, traj, m, e, attempts, t0, model):
+    """The heaviest of ``branch``'s points that a bounded solve from it confirms: (payload, trajectory).
+
+    Tried from the heaviest down, at most LANDINGS points, each at least e/4 lighter than the one before
+    (at the fold itself Newton's matrix is singular); (m, traj) unchanged when none converges and replays."""
+    from madl.ocp.solve import solve
+
+    tried, last = 0, math.inf
+    for point in sorted(branch.points[1:], key=lambda p: -p.m):
+        if tried >= LANDINGS:
+            break
+        if point.m <= m or point.m > last - 0.25 * e:
+            continue
+        tried, last = tried + 1, point.m
+        out = solve(base.with_payload(point.m), opts, guess=branch.guess_at(point, traj), raise_on_failure=False)
+        attempts.append(Attempt.of(point.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
+                                   continued_from_kg=m, model=model))
+        if attempts[-1].allowed:
+            return point.m, out
+    return m, traj
+
 
 # |tau_m| of the unit tangent (scaled) below which a branch point that stops the arclength steps is the fold itself
 FOLD_TAU_M = 1e-6
@@ -153,7 +178,13 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     (:func:`madl.ocp.indirect.branch.probe`) towards the payload that failed. Where the branch gets there,
     a bounded solve from its point (route ``arclength``) continues the search, at most ``MAX_BRIDGES``
     times (measured: linear links, one mode per link, natural continuation fails from 0.625 kg at 0.8125 kg,
-    and pseudo-arclength passes it). Where it turns back (a fold)
+    and pseudo-arclength passes it). Where natural continuation fails again right after such a bridge, the
+    next probe follows the branch to its end (or to ``m_max``), and a bounded solve from its heaviest point
+    (route ``arclength``; then from up to two lighter ones, each e/4 apart) is the search's last payload
+    (measured: nonlinear links, one mode per link, damped, β = 1.2e-4 s: the saturated steps failed at 0.1 kg
+    from 19.3 kg on, and ten bridges of 0.1 kg ended at 20.23 kg after 88 solves and 596 s; one probe from
+    19.33 kg now reaches 20.41 kg in its 200 steps, 64 solves, 283 s, still a lower bound: the steps stay at
+    1-5 cg while ever more saturated arcs appear, eight of tau_1 at 20.41 kg). Where it turns back (a fold)
     the family of minimum-effort trajectories ends: at the fold the feasible set of that family shrinks to
     one trajectory, so the fold is a local maximum of the payload, as the NLP's optimum of
     :func:`max_feasible_payload` is. The result is then ``BOUND``, its payload the heaviest converged one
@@ -216,24 +247,39 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
 
     m, h, failed_at, end, bridges, polish_note, rebound_at = m_min, step, None, None, 0, "", None
     prefer_prediction = False  # below saturation: the prediction before the plain solution (see the steps)
+    bridged_in_vain = False  # the last bridge was not followed by a converged natural step
+    followed_from = None  # the payload from which a probe followed the branch to its end
+    unlanded = False  # the branch was followed to its end, but no bounded solve from its heaviest points converged
     while m < m_max:
         if h < e:
             # natural continuation failed down to e: follow the branch by pseudo-arclength to the payload that
-            # failed; where it gets there, the bounded solve from its point goes on, else the branch ends here
-            say(f"feasible: following the branch from {m:.4g} kg by pseudo-arclength")
+            # failed; where it gets there, the bounded solve from its point goes on, else the branch ends here.
+            # Where natural continuation failed again right after a bridge, it is not a local difficulty: the
+            # branch is followed to its end (or to m_max) at once
+            to_end = bridged_in_vain
+            say(f"feasible: following the branch from {m:.4g} kg by pseudo-arclength"
+                + (" to its end" if to_end else ""))
             t0 = time.perf_counter()
-            point, end, branch = probe(base.with_payload(m), opts, traj, failed_at, first_step_kg=max(h, 1e-3),
-                                       max_steps=200, vertical_tau_m=FOLD_TAU_M)
+            point, end, branch = probe(base.with_payload(m), opts, traj, m_max if to_end else failed_at,
+                                       first_step_kg=max(h, 1e-3), max_steps=200, vertical_tau_m=FOLD_TAU_M)
+            if to_end and point is None and branch is not None:
+                # the heaviest points the branch reached, solved (and replayed) as the search's own solves do
+                followed_from = m
+                m, traj = _land_heaviest(base, opts, branch, traj, m, e, attempts, t0, model)
+                unlanded = m == followed_from and max(p.m for p in branch.points) > m + 0.25 * e
+                break
             if point is None or bridges >= MAX_BRIDGES:
                 break
             bridges += 1
-            out = solve(base.with_payload(failed_at), opts, guess=branch.guess_at(point, traj),
+            bridged_in_vain = True
+            out = solve(base.with_payload(point.m), opts, guess=branch.guess_at(point, traj),
                         raise_on_failure=False)
-            attempts.append(Attempt.of(failed_at, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
+            attempts.append(Attempt.of(point.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
                                        continued_from_kg=m, model=model))
             if not attempts[-1].allowed:
+                failed_at = point.m
                 break
-            m, traj, h = failed_at, out, 2 * e
+            m, traj, h = point.m, out, 2 * e
             continue
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
@@ -273,6 +319,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             # after such a step, 12 failed; after a step without damping, 4 of 8)
             grow = 1.0 if saturated_start and _damped_steps(out) > 0 else 1.5
             m, traj, h = m_new, out, h * grow
+            bridged_in_vain = False
             continue
         failed_at = m_new
         if rebound and rebound_at != m:  # (only a start below saturation sets rebound)
@@ -318,10 +365,18 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     # the arclength steps can creep up to the turn without passing it: a tangent with no payload component
     # (and a singular Newton matrix) is the fold itself (measured, rigid case 1: tau_m = 3e-9 at 21.8223 kg, where
     # the NLP of max_feasible_payload with effort weight 1e-6, seeded there, finds 21.8206 kg)
-    if end is not None and end.kind is BranchEndKind.FOLD:
+    if end is not None and end.kind is BranchEndKind.FOLD and not unlanded:
         return result(m, PayloadStatus.BOUND, f"{m:.4g} kg (feasible, continuation of bounded solves): {where}; "
                       f"the bounded minimum-effort trajectories end at a fold, a local maximum of the payload: "
                       f"{end.message}{polish_note}", traj)
+    if followed_from is not None:
+        # the branch was followed to its end from followed_from: a stall there (or no landing) leaves a lower bound
+        landed = (f"a bounded solve from its heaviest point confirms {m:.4g} kg" if not unlanded else
+                  "no bounded solve from its heaviest points converged and replayed")
+        return result(m, PayloadStatus.FAILED_SOLVE, f"{m:.4g} kg is feasible ({where}); natural continuation failed "
+                      f"again after a bridge, and pseudo-arclength followed the branch from {followed_from:.4g} kg: "
+                      f"{end.message}; {landed}. A lower bound of the feasible "
+                      f"MADL{polish_note}", traj, failed_at=end.payload_kg)
     why = end.message if end is not None else (f"pseudo-arclength reached {failed_at:.4g} kg, but the bounded solve "
                                                f"from its point failed" if bridges < MAX_BRIDGES else
                                                f"{MAX_BRIDGES} stretches were bridged by pseudo-arclength already")
