@@ -240,6 +240,43 @@ def test_where_natural_steps_fail_again_after_a_bridge_the_branch_is_followed_to
     assert t.replay.h <= rigid_bounded.epsilon and t.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
 
 
+def test_a_probe_that_stalls_on_the_way_to_the_end_is_a_long_bridge(rigid_bounded, continued, monkeypatch):
+    """The same barrier, and the first two probes towards the branch's end cut to 10 steps (as the damped
+    one-mode probe spent its 200 on 1.1 kg): a probe that stalls after some way is a long bridge, natural
+    continuation is tried again from where it landed, and the next probe goes on from there to the same fold."""
+    import sys
+
+    import madl.ocp.indirect.branch as branch_module
+
+    solve_module = sys.modules["madl.ocp.solve"]
+    real_solve, real_probe = solve_module.solve, branch_module.probe
+    probes = []
+
+    def failing(spec, options=None, *, guess=None, **kw):
+        out = real_solve(spec, options, guess=guess, **kw)
+        if guess is not None and float(spec.payload[0]) >= 10.0 and "by pseudo-arclength" not in guess.message:
+            return dataclasses.replace(out, status=SolveStatus.NOT_CONVERGED)
+        return out
+
+    def short(spec, options, start, target_kg, **kw):
+        probes.append(target_kg)
+        if target_kg >= 100.0 and sum(t >= 100.0 for t in probes) <= 2:  # towards the end (m_max)
+            kw["max_steps"] = 10
+        return real_probe(spec, options, start, target_kg, **kw)
+
+    monkeypatch.setattr(solve_module, "solve", failing)
+    monkeypatch.setattr(branch_module, "probe", short)
+    e = 0.1
+    res = feasible_by_continuation(rigid_bounded, e=e)
+    assert res.status is PayloadStatus.BOUND, res.message
+    assert sum(t >= 100.0 for t in probes) >= 3, probes
+    landed = [a for a in res.attempts if a.route is SeedRoute.ARCLENGTH and a.allowed]
+    assert [a.payload_kg for a in landed] == sorted(a.payload_kg for a in landed)
+    fold = _fold(res)
+    assert fold.payload_kg == pytest.approx(_fold(continued).payload_kg, rel=1e-4)
+    assert res.payload_max_kg <= fold.payload_kg <= res.payload_max_kg + e
+
+
 def test_the_bounded_tpbvp_carries_the_search_where_the_widths_fail(rigid_bounded, continued, monkeypatch):
     """Above rigid case 1's touch MADL (7.58 kg) the widths' continuation from an unbounded solution is made to
     fail, as it does for linear links (5.40-5.57 kg): the start re-solved on the bounded TPBVP carries on."""

@@ -179,12 +179,14 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     a bounded solve from its point (route ``arclength``) continues the search, at most ``MAX_BRIDGES``
     times (measured: linear links, one mode per link, natural continuation fails from 0.625 kg at 0.8125 kg,
     and pseudo-arclength passes it). Where natural continuation fails again right after such a bridge, the
-    next probe follows the branch to its end (or to ``m_max``), and a bounded solve from its heaviest point
-    (route ``arclength``; then from up to two lighter ones, each e/4 apart) is the search's last payload
-    (measured: nonlinear links, one mode per link, damped, β = 1.2e-4 s: the saturated steps failed at 0.1 kg
-    from 19.3 kg on, and ten bridges of 0.1 kg ended at 20.23 kg after 88 solves and 596 s; one probe from
-    19.33 kg now reaches 20.41 kg in its 200 steps, 64 solves, 283 s, still a lower bound: the steps stay at
-    1-5 cg while ever more saturated arcs appear, eight of tau_1 at 20.41 kg). Where it turns back (a fold)
+    next probe follows the branch towards its end (or ``m_max``), and a bounded solve from its heaviest point
+    (route ``arclength``; then from up to two lighter ones, each e/4 apart) lands it. At a fold that is the
+    search's last payload; where the probe stalled on the way (its steps or budget spent), it was a long
+    bridge, and natural continuation is tried again from there (measured: nonlinear links, one mode per link,
+    damped, β = 1.2e-4 s: the saturated steps failed at 0.1 kg from 19.3 kg on, and ten bridges of 0.1 kg
+    had ended at 20.23 kg, a lower bound, after 88 solves and 596 s; now six probes, their steps 1-5 cg and
+    then 1-3 g, reach the fold at 21.139 kg, 79 solves, 34 min on cores shared with another search).
+    Where it turns back (a fold)
     the family of minimum-effort trajectories ends: at the fold the feasible set of that family shrinks to
     one trajectory, so the fold is a local maximum of the payload, as the NLP's optimum of
     :func:`max_feasible_payload` is. The result is then ``BOUND``, its payload the heaviest converged one
@@ -267,7 +269,16 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
                 followed_from = m
                 m, traj = _land_heaviest(base, opts, branch, traj, m, e, attempts, t0, model)
                 unlanded = m == followed_from and max(p.m for p in branch.points) > m + 0.25 * e
-                break
+                if end.kind is BranchEndKind.FOLD or m == followed_from or bridges >= MAX_BRIDGES:
+                    break
+                # the probe stalled (its steps or its budget spent) after some way: a long bridge. Natural
+                # continuation gets another chance from where it landed (measured, damped, one mode per link:
+                # six probes of 200 steps gained 1.08, 0.34, 0.10, 0.12 and 0.14 kg, their steps 1-5 cg, then
+                # 1-3 g, and the sixth located the fold; a rule that stopped at a gain below e would have
+                # stopped at the third)
+                bridges += 1
+                h, end, followed_from = 2 * e, None, None
+                continue
             if point is None or bridges >= MAX_BRIDGES:
                 break
             bridges += 1
@@ -371,8 +382,11 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
                       f"{end.message}{polish_note}", traj)
     if followed_from is not None:
         # the branch was followed to its end from followed_from: a stall there (or no landing) leaves a lower bound
-        landed = (f"a bounded solve from its heaviest point confirms {m:.4g} kg" if not unlanded else
-                  "no bounded solve from its heaviest points converged and replayed")
+        landed = (f"a bounded solve from its heaviest point confirms {m:.4g} kg" if m > followed_from else
+                  "no bounded solve from its heaviest points converged and replayed" if unlanded else
+                  "it got no further than that")
+        if bridges >= MAX_BRIDGES:
+            landed += f"; {MAX_BRIDGES} stretches were bridged by pseudo-arclength already"
         return result(m, PayloadStatus.FAILED_SOLVE, f"{m:.4g} kg is feasible ({where}); natural continuation failed "
                       f"again after a bridge, and pseudo-arclength followed the branch from {followed_from:.4g} kg: "
                       f"{end.message}; {landed}. A lower bound of the feasible "
