@@ -130,13 +130,13 @@ MAX_BRIDGES = 10
 LANDINGS = 3
 
 
-def _land_heaviest(base, opts, branch, traj, m, e, attempts, t0, model):
-    """The heaviest of ``branch``'s points that a bounded solve from it confirms: (payload, trajectory).
+def _land_heaviest(branch, m, e, solve_from):
+    """The heaviest of ``branch``'s points heavier than ``m`` that a bounded solve from it confirms.
 
     Tried from the heaviest down, at most LANDINGS points, each at least e/4 lighter than the one before
-    (at the fold itself Newton's matrix is singular); (m, traj) unchanged when none converges and replays."""
-    from madl.ocp.solve import solve
-
+    (at the fold itself Newton's matrix is singular). ``solve_from(point)`` is the search's solve from a branch
+    point, returning its recorded Attempt; returns (the point, its trajectory, points tried), or (None, None, points
+    tried) when none converges inside the envelopes and replays."""
     tried, last = 0, math.inf
     for point in sorted(branch.points[1:], key=lambda p: -p.m):
         if tried >= LANDINGS:
@@ -144,12 +144,10 @@ def _land_heaviest(base, opts, branch, traj, m, e, attempts, t0, model):
         if point.m <= m or point.m > last - 0.25 * e:
             continue
         tried, last = tried + 1, point.m
-        out = solve(base.with_payload(point.m), opts, guess=branch.guess_at(point, traj), raise_on_failure=False)
-        attempts.append(Attempt.of(point.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
-                                   continued_from_kg=m, model=model))
-        if attempts[-1].allowed:
-            return point.m, out
-    return m, traj
+        attempt = solve_from(point)
+        if attempt.allowed:
+            return point, attempt.trajectory, tried
+    return None, None, tried
 
 
 # |tau_m| of the unit tangent (scaled) below which a branch point that stops the arclength steps is the fold itself
@@ -264,12 +262,21 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             t0 = time.perf_counter()
             point, end, branch = probe(base.with_payload(m), opts, traj, m_max if to_end else failed_at,
                                        first_step_kg=max(h, 1e-3), max_steps=200, vertical_tau_m=FOLD_TAU_M)
+
+            def solve_from(pt, m_from=m, like=traj, t0=t0):  # a bounded solve from a branch point, recorded
+                out = solve(base.with_payload(pt.m), opts, guess=branch.guess_at(pt, like), raise_on_failure=False)
+                attempts.append(Attempt.of(pt.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
+                                           continued_from_kg=m_from, model=model))
+                return attempts[-1]
+
             if to_end and point is None and branch is not None:
                 # the heaviest points the branch reached, solved (and replayed) as the search's own solves do
                 followed_from = m
-                m, traj = _land_heaviest(base, opts, branch, traj, m, e, attempts, t0, model)
-                unlanded = m == followed_from and max(p.m for p in branch.points) > m + 0.25 * e
-                if end.kind is BranchEndKind.FOLD or m == followed_from or bridges >= MAX_BRIDGES:
+                landed, out, tried = _land_heaviest(branch, m, e, solve_from)
+                if landed is not None:
+                    m, traj = landed.m, out
+                unlanded = landed is None and tried > 0
+                if end.kind is BranchEndKind.FOLD or landed is None or bridges >= MAX_BRIDGES:
                     break
                 # the probe stalled (its steps or its budget spent) after some way: a long bridge. Natural
                 # continuation gets another chance from where it landed (measured, damped, one mode per link:
@@ -283,14 +290,11 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
                 break
             bridges += 1
             bridged_in_vain = True
-            out = solve(base.with_payload(point.m), opts, guess=branch.guess_at(point, traj),
-                        raise_on_failure=False)
-            attempts.append(Attempt.of(point.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
-                                       continued_from_kg=m, model=model))
-            if not attempts[-1].allowed:
+            attempt = solve_from(point)
+            if not attempt.allowed:
                 failed_at = point.m
                 break
-            m, traj, h = point.m, out, 2 * e
+            m, traj, h = point.m, attempt.trajectory, 2 * e
             continue
         m_new = min(m + h, m_max)
         t0 = time.perf_counter()
