@@ -54,6 +54,7 @@ PROBLEMS = {
     # the same with the links' bending damped (Kelvin–Voigt, zeta = 1 % at the lowest robot mode): the undamped
     # two-mode optimum moves too fast with the payload for the search (docs/optimal-control.md, Speed)
     "touch-2-kv": ("touch", "nonlinear", 2, 180.0),
+    "touch-3-kv": ("touch", "nonlinear", 3, None),  # mode convergence (issue 13, item 3); not in the default set
     "feasible-1": ("feasible", "nonlinear", 1, 120.0),
     # the same criterion by continuation of bounded indirect solves to their branch's fold (--feasible-search)
     "feasible-1-cont": ("feasible-cont", "nonlinear", 1, 120.0),
@@ -63,7 +64,7 @@ PROBLEMS = {
     "compile-2": ("compile", "nonlinear", 2, 60.0),
 }
 DEFAULT = ["solve-rigid", "solve-1", "solve-2", "touch-1", "compile-2"]
-KELVIN_VOIGT_S = {"touch-2-kv": 1.2e-4, "feasible-2-kv-cont": 1.2e-4}  # arm.links[*].kelvin_voigt of a problem (0 when not listed)
+KELVIN_VOIGT_S = {"touch-2-kv": 1.2e-4, "touch-3-kv": 1.2e-4, "feasible-2-kv-cont": 1.2e-4}  # arm.links[*].kelvin_voigt of a problem (0 when not listed)
 
 
 def _spec(link_model: str, modes: int, *, payload: float = 0.5, impose_bounds: bool = False,

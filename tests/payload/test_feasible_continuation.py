@@ -169,6 +169,41 @@ def test_one_tangent_per_start_however_many_steps_fail(continued):
     assert len(predicted_steps) > len(PREDICTED_FROM)  # some start served a failed step and the one after it
 
 
+def test_the_recorded_attempts_keep_no_tangent_and_the_reported_trajectory_is_its_attempt_s(continued):
+    # each converged solve brings its payload tangent (2.8 MB at two modes per link) for the next prediction; the
+    # list of attempts keeps none of them (a 143-solve search had kept 0.4 GB of them), and the reported trajectory is
+    # the recorded one, not a copy
+    assert all(a.trajectory is None or a.trajectory.payload_slope is None for a in continued.attempts)
+    assert continued.best.trajectory is continued.trajectory
+
+
+def test_a_probe_keeps_at_most_one_band_lu_while_it_builds_the_next(rigid_bounded, continued, monkeypatch):
+    # the last point's factorisation (for a shorter step, should one fail) and the one being built: a band LU is
+    # 0.47 GB at two modes per link and 1.5 GB at three
+    import weakref
+
+    import madl.ocp.indirect.branch as branch
+    from madl.ocp.indirect.newton_matrix import BandLU
+
+    live: weakref.WeakSet = weakref.WeakSet()
+    alive_when_built: list[int] = []
+
+    class Counted(BandLU):
+        def __init__(self, *args):
+            alive_when_built.append(len(live))
+            super().__init__(*args)
+            live.add(self)
+
+    monkeypatch.setattr(branch, "BandLU", Counted)
+    start = max((a for a in continued.attempts if a.allowed and a.payload_kg < 15.0), key=lambda a: a.payload_kg)
+    m0 = start.payload_kg
+    # long first steps, so that correctors refresh their bordered matrix (with the old code up to four LUs were alive)
+    point, end, _ = branch.probe(rigid_bounded.with_payload(m0), IndirectOptions(), start.trajectory, m0 + 1.0,
+                                 first_step_kg=2.0)
+    assert point is not None and point.m == pytest.approx(m0 + 1.0), end
+    assert len(alive_when_built) >= 4 and max(alive_when_built) <= 1, alive_when_built
+
+
 def test_continuation_routes(continued):
     routes = [a.route for a in continued.attempts]
     assert routes[0] is SeedRoute.DEFAULT and SeedRoute.CONTINUATION in routes

@@ -123,6 +123,15 @@ def _widths_failed(traj) -> bool:
             and any(st["stage"].startswith("saturation width") and st["status"] != 0 for st in stages))
 
 
+def _without_slope(attempt: Attempt) -> Attempt:
+    """``attempt`` with its trajectory's payload tangent dropped: only the search's current start needs it, and the
+    list of attempts kept every one (2.8 MB a trajectory at two modes per link, 0.4 GB over a 143-solve search)."""
+    traj = attempt.trajectory
+    if traj is None or traj.payload_slope is None:
+        return attempt
+    return dataclasses.replace(attempt, trajectory=dataclasses.replace(traj, payload_slope=None))
+
+
 # stretches of the branch a search bridges by pseudo-arclength where natural continuation failed
 MAX_BRIDGES = 10
 
@@ -223,12 +232,21 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
     started = time.perf_counter()
 
     def result(payload, status, message, traj, failed_at=None):
+        # the reported trajectory is its recorded attempt's (the same arrays, kept without the tangent)
+        traj = next((a.trajectory for a in reversed(attempts) if a.trajectory is not None and a.trajectory.x is traj.x),
+                    traj)
         return PayloadResult(payload, Criterion.FEASIBLE, SearchMethod.CONTINUATION, e, attempts,
                              time.perf_counter() - started, status, message, traj, failed_at_kg=failed_at)
 
     say(f"feasible: bounded solve at {m_min:g} kg")
     traj = solve(base.with_payload(m_min), opts, raise_on_failure=False)
-    attempts = [Attempt.of(m_min, traj, SeedRoute.DEFAULT, model=model)]
+    attempts = [_without_slope(Attempt.of(m_min, traj, SeedRoute.DEFAULT, model=model))]
+
+    def record(attempt: Attempt) -> Attempt:
+        """``attempt`` kept in the list without its tangent, and returned with it (it may be the next start)."""
+        attempts.append(_without_slope(attempt))
+        return attempt
+
     if not attempts[0].allowed:
         return result(None, PayloadStatus.NONE_ALLOWED, f"the bounded solve at {m_min:g} kg did not converge: "
                       f"{traj.message}", traj, failed_at=m_min)
@@ -265,9 +283,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
 
             def solve_from(pt, m_from=m, like=traj, t0=t0):  # a bounded solve from a branch point, recorded
                 out = solve(base.with_payload(pt.m), opts, guess=branch.guess_at(pt, like), raise_on_failure=False)
-                attempts.append(Attempt.of(pt.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
-                                           continued_from_kg=m_from, model=model))
-                return attempts[-1]
+                return record(Attempt.of(pt.m, out, SeedRoute.ARCLENGTH, solve_time_s=time.perf_counter() - t0,
+                                         continued_from_kg=m_from, model=model))
 
             if to_end and point is None and branch is not None:
                 # the heaviest points the branch reached, solved (and replayed) as the search's own solves do
@@ -325,7 +342,7 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             out, n = bounded_step(m_new, traj if guess is None else guess)  # (no tangent: the plain solution)
         attempt = Attempt.of(m_new, out, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=time.perf_counter() - t0,
                              continued_from_kg=m, model=model)
-        attempts.append(attempt)
+        record(attempt)
         say(f"feasible: {sum(a.n_solves for a in attempts)} solves; last {m_new:.4g} kg "
             f"({'converged' if attempt.allowed else attempt.status.value})")
         if attempt.allowed:
@@ -350,8 +367,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
             out = solve(base.with_payload(m), dataclasses.replace(opts, bounded_always=True,
                                                                   saturation_widths=opts.saturation_widths[-1:]),
                         guess=traj, raise_on_failure=False)
-            attempts.append(Attempt.of(m, out, SeedRoute.CONTINUATION, solve_time_s=time.perf_counter() - t0,
-                                       continued_from_kg=m, model=model))
+            record(Attempt.of(m, out, SeedRoute.CONTINUATION, solve_time_s=time.perf_counter() - t0,
+                              continued_from_kg=m, model=model))
             if attempts[-1].allowed and _on_bounded_branch(out):
                 traj = out
                 continue
@@ -364,8 +381,8 @@ def feasible_by_continuation(spec, options=None, *, m_min: float = 0.5, step: fl
         say(f"feasible: refining the mesh of the {m:.4g} kg solution")
         t0 = time.perf_counter()
         refined = solve(base.with_payload(m), opts, guess=traj, raise_on_failure=False)
-        attempts.append(Attempt.of(m, refined, SeedRoute.POLISH, solve_time_s=time.perf_counter() - t0,
-                                   continued_from_kg=m, model=model))
+        record(Attempt.of(m, refined, SeedRoute.POLISH, solve_time_s=time.perf_counter() - t0,
+                          continued_from_kg=m, model=model))
         if attempts[-1].allowed:
             traj = refined
         else:

@@ -231,6 +231,9 @@ class PayloadBranch:
         next corrector, bordered with the new tangent.
         """
         r_m = self._r_m(z, m)
+        # the last point's factorisation goes first (0.47 GB at two modes per link, 1.5 GB at three); where this one
+        # fails, the next step refactorises the last point (:meth:`_step`)
+        self._lu = None
         lu = self._factorized(z, m)
         x2 = lu.solve(r_m)
         tau_z, tau_m = -x2, 1.0
@@ -251,6 +254,7 @@ class PayloadBranch:
             if col <= tol and bcr <= 1e-8:
                 return z, True, its
             if lu is None or its % 3 == 0:
+                lu = None  # (freed before the next is built)
                 lu = self._factorized(z, m)
             step = lu.solve(self._residual(z, m))
             if not np.all(np.isfinite(step)):
@@ -298,6 +302,8 @@ class PayloadBranch:
         if m < 0.0:
             return None, f"the branch reaches m_p = 0 (at {last.m:.4g} kg it heads to lighter payloads)"
         # the bordered matrix of the last point's tangent, refreshed when the corrector struggles
+        if self._lu is None:  # (a factorisation failed after the last point's: its own, again)
+            self._tangent(z0, last.m, (last.tau_z, last.tau_m))
         lu = self._lu
         tol = 1e-3 * self.options.tol
         row = self.weights * last.tau_z
@@ -311,7 +317,9 @@ class PayloadBranch:
             delta = lu.solve(np.concatenate([r, [g]]))
             cost = float(delta @ delta)
             if prev_cost is not None and cost > 0.5 * prev_cost and its > 2:
-                # slow: a fresh bordered matrix at the current iterate
+                # slow: a fresh bordered matrix at the current iterate (an earlier fresh one freed first; the last
+                # point's stays, for a shorter step should this one fail)
+                lu = None
                 lu = self._bordered_lu(z, m, self._r_m(z, m, r), row, last.tau_m)
                 delta = lu.solve(np.concatenate([r, [g]]))
                 cost = float(delta @ delta)
@@ -329,6 +337,7 @@ class PayloadBranch:
                 return None, f"the corrector left the step's neighbourhood (m = {m:.4g} kg)"
             col, bcr = self._defects(z, m)
             if col <= tol and bcr <= 1e-8:
+                lu = None  # (a fresh bordered matrix of this step's: freed before the new point's is built)
                 tau_z, tau_m = self._tangent(z, m, (last.tau_z, last.tau_m))
                 point = self._point(z, m, tau_z, tau_m, its, last.arclength + ds)
                 self.points.append(point)

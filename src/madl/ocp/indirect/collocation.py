@@ -167,6 +167,7 @@ def solve_collocation(
     total_iter = 0
     unconverged_rounds = 0
     while True:
+        lu = None  # (the last mesh's factorisation is not needed on the next: freed before that one's is built)
         status, message, it, y, p, parts, lu = _newton(fun, jac_t, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats,
                                                        stall=None if refine_unconverged else 4)
         total_iter += it
@@ -254,6 +255,9 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             it -= 1
             break
         if recompute:
+            # the old factorisation goes before the new one is built: a band LU is 0.47 GB at two modes per link
+            # and 1.5 GB at three, and two of them were the solve's peak memory
+            lu = step_next = None
             tj = time.perf_counter()
             _, _, ym, _, Ja, Jb, Jp, _, _ = parts
             if Jp.shape[1] == 0:  # no unknown parameters: a pure band (LAPACK), Jacobian and LU in one

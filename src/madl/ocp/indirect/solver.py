@@ -503,6 +503,7 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
         # only a start for the final mesh: converged to 10·tol
         pre = _run_bvp(spec, fns, bcs, t, y, nu, 1.0, options, warm=False, refine=False, tol=10 * options.tol)
         stages.append(("coarse mesh", pre.status, pre.niter, pre.x.size, pre.stats))
+        pre.lu = None
         if pre.success:
             # the arm stiffens as it folds: size the final mesh for the coarse solution's path too
             samples = np.linspace(0, pre.x.size - 1, 13).astype(int)
@@ -528,6 +529,8 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
                        warm_sol.x.size, warm_sol.stats))
         if warm_sol.success or not options.saturated_fallback:
             sol, fns, s_final, bounded_used = warm_sol, bfns, s, True
+        else:
+            warm_sol.lu = None
     if sol is None:
         say(f"{options.engine.value} on {t.size} nodes (unbounded)")
         sol = _run_bvp(spec, fns, bcs, t, y, nu, 1.0, options, warm=guess is not None, refine=options.refine)
@@ -539,6 +542,7 @@ def _solve_once(spec, options: IndirectOptions, guess, progress) -> Trajectory:
             fns = tpbvp_functions(spec, bounded=True, compile=options.compile)
             for s in options.saturation_widths:
                 say(f"{options.engine.value} with smooth saturation width {s:g}·K1")
+                sol.lu = None  # only the last stage's factorisation is wanted (for the tangent), and it is large
                 sol = _run_bvp(spec, fns, bcs, sol.x, sol.y, sol.p if bcs.n_params else None, s, options,
                                warm=guess is not None, refine=options.refine)
                 stages.append((f"saturation width {s:g}", sol.status, sol.niter, sol.x.size, sol.stats))
