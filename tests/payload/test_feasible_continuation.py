@@ -204,6 +204,22 @@ def test_a_probe_keeps_at_most_one_band_lu_while_it_builds_the_next(rigid_bounde
     assert len(alive_when_built) >= 4 and max(alive_when_built) <= 1, alive_when_built
 
 
+def test_a_step_after_a_failed_factorisation_refactorises_the_last_point(rigid_bounded, continued):
+    # the new point's factorisation frees the last point's first; where it fails (a singular matrix), the step
+    # returns no point and the next step factorises the last point again: the same step lands on the same point
+    from madl.ocp.indirect.branch import PayloadBranch
+
+    start = max((a for a in continued.attempts if a.allowed and a.payload_kg < 15.0), key=lambda a: a.payload_kg)
+    spec = rigid_bounded.with_payload(start.payload_kg)
+    intact = PayloadBranch(spec, IndirectOptions(), start.trajectory)
+    broken = PayloadBranch(spec, IndirectOptions(), start.trajectory)
+    broken._lu = None  # as a failed factorisation in the new point's tangent leaves it
+    a, why_a = intact.step(0.2)
+    b, why_b = broken.step(0.2)
+    assert a is not None and b is not None, (why_a, why_b)
+    assert b.m == pytest.approx(a.m, rel=1e-9) and np.allclose(b.y, a.y, rtol=1e-7, atol=1e-9)
+
+
 def test_continuation_routes(continued):
     routes = [a.route for a in continued.attempts]
     assert routes[0] is SeedRoute.DEFAULT and SeedRoute.CONTINUATION in routes
