@@ -194,6 +194,41 @@ def test_after_a_continuation_the_search_steps_at_once_with_the_step_that_conver
     assert jumps == pytest.approx([0.25, 0.25])
 
 
+def test_a_continuation_takes_its_last_step_however_short_the_distance_left(monkeypatch):
+    """The same synthetic basin (warm starts from more than 0.3 kg away fail), continued down from 1.5 kg to 0.9 kg
+    with the learned 0.25 kg steps: 1.25 and 1.0 kg converge, and 0.1 kg is left, less than ``min_step_kg``. That
+    step is taken (it is the distance left, not a step halved after failures). Before, the continuation stopped
+    there and the attempt went to the default seed (measured: the three-mode damped touch search on case 1 reported
+    ``failed_solve`` at 5.372 kg, its regula-falsi payload 5.4252 kg 0.0123 kg below its continuation's last
+    point)."""
+    import sys
+
+    solve_module = sys.modules["madl.ocp.solve"]
+    real = solve_module.solve
+    jumps = []
+
+    def solve_in_a_basin(spec, options=None, *, guess=None, raise_on_failure=True, **kw):
+        if guess is not None:
+            jump = abs(float(spec.payload[0]) - guess.payload_kg)
+            jumps.append(jump)
+            if jump > 0.3:
+                return dataclasses.replace(guess, status=SolveStatus.NOT_CONVERGED, message="outside the basin")
+        return real(spec, options, guess=guess, raise_on_failure=raise_on_failure, **kw)
+
+    monkeypatch.setattr(solve_module, "solve", solve_in_a_basin)
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
+    evaluate = touch_evaluator(spec, IndirectOptions(compile=False), arclength=False, other_extremal=False,
+                               min_step_kg=0.125)
+    first = evaluate(1.0, None)
+    second = evaluate(1.5, first)  # learns 0.25 kg
+    assert second.route is SeedRoute.CONTINUATION and second.converged
+    jumps.clear()
+    third = evaluate(0.9, second)
+    assert third.route is SeedRoute.CONTINUATION and third.converged, (third.route, third.status)
+    assert third.trajectory.payload_kg == pytest.approx(0.9)
+    assert jumps == pytest.approx([0.25, 0.25, 0.1])
+
+
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
 def test_the_route_memory_limit_must_be_a_positive_number_of_gigabytes(bad):
     from madl.errors import InputError

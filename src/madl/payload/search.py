@@ -425,7 +425,10 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
             predictors.second_order = True
         base_m, base_traj = near.payload_kg, near.trajectory
         streak, longest = 0, 0.0
-        while abs(step) >= min_step_kg * (1 - 1e-12) and n < max_solves:
+        # ``min_step_kg`` bounds the halving after failures; a step cut short by the distance left is taken however
+        # short (measured: three modes per link, damped, case 1: 0.0123 kg left below the last point, and the search
+        # ended on a failed default seed instead of its bound)
+        while n < max_solves and (abs(step) >= min_step_kg * (1 - 1e-12) or abs(base_m + step - m) <= 1e-12):
             m_k = base_m + step
             # the prediction only: its error falls as the step squared, the plain solution's as the step, and
             # inside this loop the plain retry never converged where the prediction had failed (measured, case 1,
