@@ -61,3 +61,23 @@ def two_link_free_goal_dict() -> dict:
             "goal": {"end_effector": [0.2, 1.4], "elbow": "positive", "free": True},
         },
     }
+
+
+def count_band_lus(monkeypatch, module) -> list[int]:
+    """Replace ``module.BandLU`` with a subclass that records, at each construction, how many band LUs are alive
+    (through a weak set: CPython frees an unreferenced one at once). Returns that record."""
+    import weakref
+
+    from madl.ocp.indirect.newton_matrix import BandLU
+
+    live: weakref.WeakSet = weakref.WeakSet()
+    alive_when_built: list[int] = []
+
+    class Counted(BandLU):
+        def __init__(self, *args):
+            alive_when_built.append(len(live))
+            super().__init__(*args)
+            live.add(self)
+
+    monkeypatch.setattr(module, "BandLU", Counted)
+    return alive_when_built

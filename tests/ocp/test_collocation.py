@@ -164,23 +164,11 @@ def test_a_solve_frees_each_band_lu_before_it_builds_the_next(monkeypatch):
     """At most one band LU is alive while a solve builds the next: the old factorisation of Newton's matrix is freed
     first (a band LU is 0.47 GB at two modes per link and 1.5 GB at three, and two of them had been the solve's peak
     memory). Checked through every stage of a bounded solve: the unbounded stage, then the saturation widths."""
-    import weakref
-
     import madl.ocp.indirect.collocation as collocation
-    from madl.ocp.indirect.newton_matrix import BandLU
     from madl.ocp.solve import solve
-    from tests.ocp.problems import paper_spec
+    from tests.ocp.problems import count_band_lus, paper_spec
 
-    live: weakref.WeakSet = weakref.WeakSet()
-    alive_when_built: list[int] = []
-
-    class Counted(BandLU):
-        def __init__(self, *args):
-            alive_when_built.append(len(live))
-            super().__init__(*args)
-            live.add(self)
-
-    monkeypatch.setattr(collocation, "BandLU", Counted)
+    alive_when_built = count_band_lus(monkeypatch, collocation)
     traj = solve(paper_spec("rigid", bounds=True).with_payload(12.0), IndirectOptions())
     assert traj.success, traj.message
     assert len(traj.solver_stats["stages"]) > 2  # the widths' continuation ran

@@ -180,21 +180,10 @@ def test_the_recorded_attempts_keep_no_tangent_and_the_reported_trajectory_is_it
 def test_a_probe_keeps_at_most_one_band_lu_while_it_builds_the_next(rigid_bounded, continued, monkeypatch):
     # the last point's factorisation (for a shorter step, should one fail) and the one being built: a band LU is
     # 0.47 GB at two modes per link and 1.5 GB at three
-    import weakref
-
     import madl.ocp.indirect.branch as branch
-    from madl.ocp.indirect.newton_matrix import BandLU
+    from tests.ocp.problems import count_band_lus
 
-    live: weakref.WeakSet = weakref.WeakSet()
-    alive_when_built: list[int] = []
-
-    class Counted(BandLU):
-        def __init__(self, *args):
-            alive_when_built.append(len(live))
-            super().__init__(*args)
-            live.add(self)
-
-    monkeypatch.setattr(branch, "BandLU", Counted)
+    alive_when_built = count_band_lus(monkeypatch, branch)
     start = max((a for a in continued.attempts if a.allowed and a.payload_kg < 15.0), key=lambda a: a.payload_kg)
     m0 = start.payload_kg
     # long first steps, so that correctors refresh their bordered matrix (with the old code up to four LUs were alive)

@@ -163,25 +163,32 @@ def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
     assert 4.0 - 0.05 <= feasible.payload_max_kg <= 4.0 + 1e-6
 
 
-def test_after_a_continuation_the_search_steps_at_once_with_the_step_that_converged(monkeypatch):
-    """A synthetic basin: every warm start from more than 0.3 kg away fails. The first 0.5 kg jump fails
-    (predicted and plain guess, 2 solves) and two 0.25 kg steps converge; the next 0.5 kg jump then goes
-    straight to 0.25 kg steps (2 solves), and no solve is tried from farther than the step learned."""
+def _basin(monkeypatch, reach_kg: float) -> list[float]:
+    """A synthetic Newton basin: every warm start from more than ``reach_kg`` away fails. Returns the list that
+    records the payload distance of each warm start tried."""
     import sys
 
     solve_module = sys.modules["madl.ocp.solve"]
     real = solve_module.solve
-    jumps = []
+    jumps: list[float] = []
 
     def solve_in_a_basin(spec, options=None, *, guess=None, raise_on_failure=True, **kw):
         if guess is not None:
             jump = abs(float(spec.payload[0]) - guess.payload_kg)
             jumps.append(jump)
-            if jump > 0.3:
+            if jump > reach_kg:
                 return dataclasses.replace(guess, status=SolveStatus.NOT_CONVERGED, message="outside the basin")
         return real(spec, options, guess=guess, raise_on_failure=raise_on_failure, **kw)
 
     monkeypatch.setattr(solve_module, "solve", solve_in_a_basin)
+    return jumps
+
+
+def test_after_a_continuation_the_search_steps_at_once_with_the_step_that_converged(monkeypatch):
+    """A synthetic basin: every warm start from more than 0.3 kg away fails. The first 0.5 kg jump fails
+    (predicted and plain guess, 2 solves) and two 0.25 kg steps converge; the next 0.5 kg jump then goes
+    straight to 0.25 kg steps (2 solves), and no solve is tried from farther than the step learned."""
+    jumps = _basin(monkeypatch, reach_kg=0.3)
     spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
     evaluate = touch_evaluator(spec, IndirectOptions(compile=False), arclength=False, other_extremal=False)
     first = evaluate(0.5, None)
@@ -201,21 +208,7 @@ def test_a_continuation_takes_its_last_step_however_short_the_distance_left(monk
     there and the attempt went to the default seed (measured: the three-mode damped touch search on case 1 reported
     ``failed_solve`` at 5.372 kg, its regula-falsi payload 5.4252 kg 0.0123 kg below its continuation's last
     point)."""
-    import sys
-
-    solve_module = sys.modules["madl.ocp.solve"]
-    real = solve_module.solve
-    jumps = []
-
-    def solve_in_a_basin(spec, options=None, *, guess=None, raise_on_failure=True, **kw):
-        if guess is not None:
-            jump = abs(float(spec.payload[0]) - guess.payload_kg)
-            jumps.append(jump)
-            if jump > 0.3:
-                return dataclasses.replace(guess, status=SolveStatus.NOT_CONVERGED, message="outside the basin")
-        return real(spec, options, guess=guess, raise_on_failure=raise_on_failure, **kw)
-
-    monkeypatch.setattr(solve_module, "solve", solve_in_a_basin)
+    jumps = _basin(monkeypatch, reach_kg=0.3)
     spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
     evaluate = touch_evaluator(spec, IndirectOptions(compile=False), arclength=False, other_extremal=False,
                                min_step_kg=0.125)
