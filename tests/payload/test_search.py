@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from madl.errors import InputError
 from madl.ocp.direct import DirectOptions
 from madl.ocp.indirect import IndirectOptions, solve_indirect
 from madl.ocp.result import SolveStatus
@@ -163,9 +164,10 @@ def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
     assert 4.0 - 0.05 <= feasible.payload_max_kg <= 4.0 + 1e-6
 
 
-def _basin(monkeypatch, reach_kg: float) -> list[float]:
-    """A synthetic Newton basin: every warm start from more than ``reach_kg`` away fails. Returns the list that
-    records the payload distance of each warm start tried."""
+def _basin(monkeypatch, reach_kg: float, walls: tuple[float, ...] = ()) -> list[float]:
+    """A synthetic Newton basin: every warm start from more than ``reach_kg`` away fails, and so does every one across
+    a payload in ``walls`` (a stretch no natural step passes). Returns the list that records the payload distance of
+    each warm start tried."""
     import sys
 
     solve_module = sys.modules["madl.ocp.solve"]
@@ -176,7 +178,8 @@ def _basin(monkeypatch, reach_kg: float) -> list[float]:
         if guess is not None:
             jump = abs(float(spec.payload[0]) - guess.payload_kg)
             jumps.append(jump)
-            if jump > reach_kg:
+            ends = sorted((float(spec.payload[0]), guess.payload_kg))
+            if jump > reach_kg or any(ends[0] < w < ends[1] for w in walls):
                 return dataclasses.replace(guess, status=SolveStatus.NOT_CONVERGED, message="outside the basin")
         return real(spec, options, guess=guess, raise_on_failure=raise_on_failure, **kw)
 
@@ -220,6 +223,75 @@ def test_a_continuation_takes_its_last_step_however_short_the_distance_left(monk
     assert third.route is SeedRoute.CONTINUATION and third.converged, (third.route, third.status)
     assert third.trajectory.payload_kg == pytest.approx(0.9)
     assert jumps == pytest.approx([0.25, 0.25, 0.1])
+
+
+def _probe_targets(monkeypatch) -> list[float]:
+    """Records the target payload of every pseudo-arclength probe the touch search starts (the probes themselves
+    are the real ones)."""
+    import madl.ocp.indirect.branch as branch_module
+
+    real = branch_module.probe
+    targets: list[float] = []
+
+    def recorded(spec, options, start, target_kg, **kw):
+        targets.append(target_kg)
+        return real(spec, options, start, target_kg, **kw)
+
+    monkeypatch.setattr(branch_module, "probe", recorded)
+    return targets
+
+
+def _link_touch(**kw):
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
+    return touch_evaluator(spec, IndirectOptions(compile=False), other_extremal=False, min_step_kg=0.125, **kw)
+
+
+def test_a_stretch_no_natural_step_crosses_is_bridged_and_natural_continuation_goes_on_past_it(monkeypatch):
+    """A synthetic basin: warm starts from more than 0.3 kg away fail, and so does any across 1.1 kg. From 1.0 kg to
+    1.5 kg the 0.5 kg warm start fails (predicted and plain), then 0.25 and 0.125 kg; the probe goes only to the
+    payload whose step failed, 1.125 kg, and three natural 0.125 kg steps go on from there. Before, the probe went to
+    1.5 kg itself (measured, case 1, two modes per link, undamped: the probe passes a near-vertical stretch at
+    0.530 kg in ten arclength steps, and beyond it only 1/64 kg steps converge, natural or arclength)."""
+    jumps = _basin(monkeypatch, reach_kg=0.3, walls=(1.1,))
+    targets = _probe_targets(monkeypatch)
+    evaluate = _link_touch()
+    first = evaluate(1.0, None)
+    jumps.clear()
+    res = evaluate(1.5, first)
+    assert res.route is SeedRoute.ARCLENGTH and res.converged, (res.route, res.status)
+    assert res.trajectory.payload_kg == pytest.approx(1.5)
+    assert targets == pytest.approx([1.125])
+    assert jumps == pytest.approx([0.5, 0.5, 0.25, 0.125, 0.125, 0.125, 0.125])
+
+
+def test_where_natural_continuation_fails_right_after_a_bridge_the_next_probe_goes_to_the_payload_asked_for(
+        monkeypatch):
+    """The same, with a second wall at 1.15 kg: after the bridge to 1.125 kg the 0.125 kg step fails across it, so
+    the next probe goes to 1.5 kg at once (no bridge after a bridge that no natural step followed)."""
+    _basin(monkeypatch, reach_kg=0.3, walls=(1.1, 1.15))
+    targets = _probe_targets(monkeypatch)
+    evaluate = _link_touch()
+    res = evaluate(1.5, evaluate(1.0, None))
+    assert res.route is SeedRoute.ARCLENGTH and res.converged, (res.route, res.status)
+    assert targets == pytest.approx([1.125, 1.5])
+
+
+def test_a_continuation_goes_on_for_as_long_as_its_steps_converge(monkeypatch):
+    """Warm starts from more than 0.2 kg away fail: from 1.0 kg to 4.0 kg only steps of 0.1875 kg converge, and the
+    continuation takes more than 20 solves (before, a cap of 20 solves ended it on the default seed)."""
+    _basin(monkeypatch, reach_kg=0.2)
+    evaluate = _link_touch(arclength=False)
+    res = evaluate(4.0, evaluate(1.0, None))
+    assert res.route is SeedRoute.CONTINUATION and res.converged, (res.route, res.status)
+    assert res.trajectory.payload_kg == pytest.approx(4.0)
+    assert res.n_solves > 20
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "20"])
+def test_the_solve_cap_must_be_a_positive_whole_number_or_none(bad):
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
+    with pytest.raises(InputError, match="max_solves"):
+        touch_evaluator(spec, IndirectOptions(compile=False), max_solves=bad)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])

@@ -231,9 +231,12 @@ OTHER_EXTREMAL_ITERATIONS = 150
 # the other-extremal route's direct NLP is skipped when it would need more memory than this (the peak the speed
 # issue allows any solve): with two modes per link on case 1 it would need ~7.6 GB
 ROUTE_MEMORY_GB = 4.0
+# pseudo-arclength bridges of one touch evaluation: each passes a stretch where natural continuation fails at
+# ``min_step_kg`` and lands on the payload that failed, from where natural continuation goes on
+TOUCH_BRIDGES = 4
 
 
-def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int = 20,
+def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int | None = None,
                     arclength: bool = True, other_extremal: bool = True, predictor: bool = True,
                     route_memory_gb: float | None = ROUTE_MEMORY_GB, second_order: bool = False) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
@@ -251,13 +254,16 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     When that fails, in this order:
 
     1. natural continuation from there with an adaptive step: halved after a failed step (down to
-       ``min_step_kg``), doubled after two converged ones in a row, at most ``max_solves`` solves.
+       ``min_step_kg``), doubled after two converged ones in a row, for as long as its steps converge
+       (``max_solves``: a cap on the solves of one evaluation; None, the default, none).
        Once a continuation has converged, a later payload farther than its longest converged step
        from every converged one skips the warm start and continues with that step at once;
     2. (indirect, ``arclength``) pseudo-arclength continuation of the same extremal
        (:func:`madl.ocp.indirect.branch.probe`): it passes a spot where the branch is steep in m,
        or locates the fold where the extremal turns back and ceases to exist at heavier payloads
-       (the attempt's ``branch_end``);
+       (the attempt's ``branch_end``). Towards a heavier payload it first bridges only to the payload whose
+       step failed, and natural continuation goes on from there (up to ``TOUCH_BRIDGES`` times); where natural
+       continuation fails again right after a bridge, the probe goes to the payload asked for;
     3. the default seed;
     4. (``other_extremal``) another extremal: the direct solver from the straight line, and the
        indirect solver from its answer (route OTHER_EXTREMAL). Skipped, and said so in the attempt's
@@ -279,6 +285,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         raise InputError(f"route_memory_gb = {route_memory_gb}: must be a finite number of GB > 0 (or None: no limit)")
     if not isinstance(second_order, bool):
         raise InputError(f"second_order = {second_order!r}: must be True or False")
+    if max_solves is not None and (isinstance(max_solves, bool) or not isinstance(max_solves, int) or max_solves < 1):
+        raise InputError(f"max_solves = {max_solves!r}: must be a whole number of solves >= 1 (or None: no cap)")
     if spec.bounds is None:
         raise InputError("actuators: the touch criterion needs motor envelopes ([actuators] stall_torque, slope)")
     base = spec.with_bounds(False)
@@ -420,41 +428,60 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
                 return Attempt.of(m, traj, SeedRoute.WARM, n_solves=n, solve_time_s=spent,
                                   continued_from_kg=near.payload_kg, model=model)
             step = 0.5 * span
-        # continue in the payload from the converged neighbour, halving the step after each failure
+        # continue in the payload from the converged neighbour, halving the step after each failure; where the
+        # halving fails below ``min_step_kg`` on the way to a heavier payload, pseudo-arclength bridges to the payload
+        # that failed and natural continuation goes on from there (at most TOUCH_BRIDGES times; where natural
+        # continuation fails again right after a bridge, the next probe goes to m itself)
         if indirect and second_order:
             predictors.second_order = True
         base_m, base_traj = near.payload_kg, near.trajectory
-        streak, longest = 0, 0.0
-        # ``min_step_kg`` bounds the halving after failures; a step cut short by the distance left is taken however
-        # short (measured: three modes per link, damped, case 1: 0.0123 kg left below the last point, and the search
-        # ended on a failed default seed instead of its bound)
-        while n < max_solves and (abs(step) >= min_step_kg * (1 - 1e-12) or abs(base_m + step - m) <= 1e-12):
-            m_k = base_m + step
-            # the prediction only: its error falls as the step squared, the plain solution's as the step, and
-            # inside this loop the plain retry never converged where the prediction had failed (measured, case 1,
-            # two modes per link, bending damped: 0.75 kg from 0.5 and 1.0 kg from 0.75, 14.5 and 21.3 s)
-            traj, took, k = warm(m_k, base_traj, plain_retry=False)
-            spent, n = spent + took, n + k
-            if traj.success:
-                longest = max(longest, abs(step))  # the max: a last step cut short by the distance left is no measure
-                base_m, base_traj, streak = m_k, traj, streak + 1
-                if abs(m - base_m) <= 1e-12:
-                    break
-                grow = 2.0 if streak >= 2 else 1.0
-                step = float(np.sign(m - base_m)) * min(grow * abs(step), abs(m - base_m))
-            else:
-                step, streak = 0.5 * step, 0
-        if longest > 0.0:
-            learned_step = longest
-        if traj is not None and traj.success and abs(base_m - m) <= 1e-12:
-            return Attempt.of(m, traj, SeedRoute.CONTINUATION, n_solves=n, solve_time_s=spent,
-                              continued_from_kg=near.payload_kg, model=model)
-        started = time.perf_counter()
-        traj, end = follow(base_m, base_traj, m, abs(step))
-        spent, n = spent + (time.perf_counter() - started), n + 1
-        if traj is not None and traj.success:
-            return Attempt.of(m, traj, SeedRoute.ARCLENGTH, n_solves=n, solve_time_s=spent,
-                              continued_from_kg=near.payload_kg, model=model)
+        streak, longest, bridges, stepped_since_bridge = 0, 0.0, 0, True
+        while True:
+            failed_m = None
+            # ``min_step_kg`` bounds the halving after failures; a step cut short by the distance left is taken
+            # however short (measured: three modes per link, damped, case 1: 0.0123 kg left below the last point, and
+            # the search ended on a failed default seed instead of its bound). No cap on the solves while the steps
+            # converge: the halving bounds the failures between two converged steps (measured, case 1, two modes per
+            # link, undamped: only 1/64 kg steps converge, from 0.5 kg and again from 0.6 kg, past a near-vertical
+            # stretch of the branch at 0.530 kg; a cap of 20 solves ended each 0.5 kg stretch after about 0.2 kg)
+            while (abs(step) >= min_step_kg * (1 - 1e-12) or abs(base_m + step - m) <= 1e-12) and (
+                    max_solves is None or n < max_solves):
+                m_k = base_m + step
+                # the prediction only: its error falls as the step squared, the plain solution's as the step, and
+                # inside this loop the plain retry never converged where the prediction had failed (measured, case 1,
+                # two modes per link, bending damped: 0.75 kg from 0.5 and 1.0 kg from 0.75, 14.5 and 21.3 s)
+                traj, took, k = warm(m_k, base_traj, plain_retry=False)
+                spent, n = spent + took, n + k
+                if traj.success:
+                    longest = max(longest, abs(step))  # the max: a last step cut short by the distance left is no measure
+                    base_m, base_traj, streak, stepped_since_bridge = m_k, traj, streak + 1, True
+                    if abs(m - base_m) <= 1e-12:
+                        break
+                    grow = 2.0 if streak >= 2 else 1.0
+                    step = float(np.sign(m - base_m)) * min(grow * abs(step), abs(m - base_m))
+                else:
+                    failed_m, step, streak = m_k, 0.5 * step, 0
+            if longest > 0.0:
+                learned_step = longest
+            if traj is not None and traj.success and abs(base_m - m) <= 1e-12:
+                route = SeedRoute.ARCLENGTH if bridges else SeedRoute.CONTINUATION
+                return Attempt.of(m, traj, route, n_solves=n, solve_time_s=spent,
+                                  continued_from_kg=near.payload_kg, model=model)
+            to_m = (failed_m is None or abs(failed_m - m) <= 1e-12 or not stepped_since_bridge
+                    or bridges >= TOUCH_BRIDGES)
+            target = m if to_m else failed_m
+            started = time.perf_counter()
+            traj, end = follow(base_m, base_traj, target, abs(step))
+            spent, n = spent + (time.perf_counter() - started), n + 1
+            if traj is not None and traj.success:
+                if to_m:
+                    return Attempt.of(m, traj, SeedRoute.ARCLENGTH, n_solves=n, solve_time_s=spent,
+                                      continued_from_kg=near.payload_kg, model=model)
+                bridges, stepped_since_bridge = bridges + 1, False
+                step = min(2.0 * abs(step), m - target)  # the step that failed there, from just past the spot
+                base_m, base_traj = target, traj
+                continue
+            break
         if end is not None and end.kind.value == "fold":
             folds.append(end)
         return elsewhere(m, near, spent, n, end)
