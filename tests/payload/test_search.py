@@ -187,6 +187,12 @@ def _basin(monkeypatch, reach_kg: float, walls: tuple[float, ...] = ()) -> list[
     return jumps
 
 
+def _link_touch(**kw):
+    """The touch evaluator of the one-link arm (bounded), its steps halved down to 0.125 kg, no other extremal."""
+    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
+    return touch_evaluator(spec, IndirectOptions(compile=False), other_extremal=False, min_step_kg=0.125, **kw)
+
+
 def test_after_a_continuation_the_search_steps_at_once_with_the_step_that_converged(monkeypatch):
     """A synthetic basin: every warm start from more than 0.3 kg away fails. The first 0.5 kg jump fails
     (predicted and plain guess, 2 solves) and two 0.25 kg steps converge; the next 0.5 kg jump then goes
@@ -212,9 +218,7 @@ def test_a_continuation_takes_its_last_step_however_short_the_distance_left(monk
     ``failed_solve`` at 5.372 kg, its regula-falsi payload 5.4252 kg 0.0123 kg below its continuation's last
     point)."""
     jumps = _basin(monkeypatch, reach_kg=0.3)
-    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
-    evaluate = touch_evaluator(spec, IndirectOptions(compile=False), arclength=False, other_extremal=False,
-                               min_step_kg=0.125)
+    evaluate = _link_touch(arclength=False)
     first = evaluate(1.0, None)
     second = evaluate(1.5, first)  # learns 0.25 kg
     assert second.route is SeedRoute.CONTINUATION and second.converged
@@ -239,11 +243,6 @@ def _probe_targets(monkeypatch) -> list[float]:
 
     monkeypatch.setattr(branch_module, "probe", recorded)
     return targets
-
-
-def _link_touch(**kw):
-    spec = link_spec(theta=1.0, tf=1.0, stall=20.0, slope=1.0, bounds=True)
-    return touch_evaluator(spec, IndirectOptions(compile=False), other_extremal=False, min_step_kg=0.125, **kw)
 
 
 def test_a_stretch_no_natural_step_crosses_is_bridged_and_natural_continuation_goes_on_past_it(monkeypatch):
