@@ -49,7 +49,7 @@ def _check_outputs(folder: Path, model: str) -> None:
     case1 = folder / "results" / "paper-case1"
     rows = {r["link_model"]: r for r in json.loads((case1 / "summary.json").read_text())["rows"]}
     assert rows[model]["success"] and rows[model]["touch_kg"] > 0
-    table = read_timeseries(case1 / f"payload_attempts-touch-{model}.csv")
+    table = read_timeseries(case1 / f"payload_attempts-touch-{model}.csv", missing=True)
     assert abs(table["payload"][table["allowed"] == 1.0].max() - rows[model]["touch_kg"]) < 1e-12
     for name in ("path.png", "angles.png", "torques.png") + (("path_panels.png", "deflection.png") if model != "rigid" else ()):
         assert (case1 / name).stat().st_size > 0, name
@@ -64,7 +64,7 @@ def _check_outputs(folder: Path, model: str) -> None:
     assert (folder / "results" / "my-arm" / "path.png").is_file()
     madl = json.loads((folder / "results" / "my-arm-madl" / "summary.json").read_text())["payload_study"]
     assert madl["success"] and madl["payload_max_kg"] > 1.0
-    assert read_timeseries(folder / "results" / "my-arm-madl" / "payload_attempts.csv")["payload"].size == madl["payloads_tried"]
+    assert read_timeseries(folder / "results" / "my-arm-madl" / "payload_attempts.csv", missing=True)["payload"].size == madl["payloads_tried"]
     compare = json.loads((folder / "results" / "my-arm-compare" / "summary.json").read_text())
     assert all(r["success"] for r in compare["rows"])
 

@@ -33,7 +33,7 @@ def test_touch_bisection_json_and_folder(tmp_path):
         assert key in data
     assert data["criterion"] == "touch" and data["search"] == "bisection" and data["success"]
     assert abs(data["payload_max_kg"] - (20 / 6 - 1)) <= 0.01  # closed form, tests/payload/test_search.py
-    table = read_timeseries(out / "payload_attempts.csv")
+    table = read_timeseries(out / "payload_attempts.csv", missing=True)
     assert table["payload"].size == data["payloads_tried"] <= data["solves"]
     for name in ("summary.json", "trajectory.csv", "payload_scan.png", "torques.png"):
         assert (out / name).is_file()

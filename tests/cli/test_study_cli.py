@@ -36,7 +36,7 @@ def test_compare_rigid_and_linear_links(tmp_path):
     # every payload tried, per model: the table agrees with the study's attempts and contains its maximum
     summary = json.loads((out / "summary.json").read_text())
     for model in ("rigid", "linear"):
-        table = read_timeseries(out / f"payload_attempts-touch-{model}.csv")
+        table = read_timeseries(out / f"payload_attempts-touch-{model}.csv", missing=True)
         study = json.loads((out / f"touch-{model}" / "summary.json").read_text())["payload_study"]
         assert table["payload"].tolist() == [a["payload_kg"] for a in study["attempts"]]
         allowed = table["payload"][table["allowed"] == 1.0]
@@ -61,7 +61,7 @@ def test_compare_feasible_by_continuation_reaches_the_bang_bang_maximum(tmp_path
     assert m_star - 0.02 <= row["feasible_kg"] <= m_star  # the fold within the search's accuracy e = 0.02
     assert row["touch_kg"] < row["feasible_kg"]
     assert (out / "feasible-rigid" / "summary.json").is_file()
-    table = read_timeseries(out / "payload_attempts-feasible-rigid.csv")
+    table = read_timeseries(out / "payload_attempts-feasible-rigid.csv", missing=True)
     assert abs(table["payload"][table["allowed"] == 1.0].max() - row["feasible_kg"]) < 1e-12
 
 

@@ -32,7 +32,7 @@ def test_two_workers_give_exactly_the_serial_numbers(tmp_path):
     # the same code on another process: bit-for-bit the same payloads, binding actuators and times
     assert _numbers(dist) == _numbers(serial)
     for a, b in zip(serial.rows, dist.rows):
-        ta, tb = (read_table(r.folder / "payload_attempts.csv") for r in (a, b))
+        ta, tb = (read_table(r.folder / "payload_attempts.csv", missing=True) for r in (a, b))
         for column in ("payload", "max_torque_ratio", "cost", "binding_time", "solves"):  # not the wall times
             assert ta[column].tobytes() == tb[column].tobytes(), column
         assert (b.folder / "trajectory.csv").is_file() and (b.folder / "summary.json").is_file()

@@ -33,23 +33,30 @@ def write_figure(fig, folder: Path, stem: str, formats=("png",)) -> list[str]:
 
 
 def write_attempts(path: Path, attempts) -> str:
-    """Every payload a search tried, one row each, as ``path`` (CSV, SI units in the header)."""
+    """Every payload a search tried, one row each, as ``path`` (CSV, SI units in the header).
+
+    A solve that did not converge has no torque ratio, binding time or cost: those cells are empty
+    (read them with ``read_timeseries(path, missing=True)``; summary.json keeps its last iterate's cost).
+    """
 
     rows = list(attempts)
 
     def opt(values):
         return np.array([np.nan if v is None else v for v in values], dtype=float)
 
+    def if_converged(values):
+        return opt(v if a.converged else None for a, v in zip(rows, values))
+
     write_timeseries(path, [
         ("payload", "kg", np.array([a.payload_kg for a in rows])),
-        ("max_torque_ratio", "", np.array([min(a.max_torque_ratio, 1e300) for a in rows])),
+        ("max_torque_ratio", "", if_converged(a.max_torque_ratio for a in rows)),
         ("converged", "", np.array([float(a.converged) for a in rows])),
         ("allowed", "", np.array([float(a.allowed) for a in rows])),
-        ("cost", "", np.array([a.cost for a in rows])),
-        ("binding_time", "s", opt(a.binding_time_s for a in rows)),
+        ("cost", "", if_converged(a.cost for a in rows)),
+        ("binding_time", "s", if_converged(a.binding_time_s for a in rows)),
         ("solves", "", np.array([float(a.n_solves) for a in rows])),
         ("solve_time", "s", np.array([a.solve_time_s for a in rows])),
-    ])
+    ], missing=True)
     return Path(path).name
 
 

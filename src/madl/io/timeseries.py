@@ -28,8 +28,12 @@ def column_names(names: list[str], limit: int = 8) -> str:
     return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
-def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]]) -> Path:
-    """Write columns (name, unit, values of shape (N,)) as CSV; returns the path."""
+def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]], missing: bool = False) -> Path:
+    """Write columns (name, unit, values of shape (N,)) as CSV; returns the path.
+
+    With ``missing``, a NaN is written as an empty cell: a value that does not exist (the torque ratio
+    of a solve that failed), which :func:`read_table` reads back as NaN with ``missing=True``.
+    """
     path = Path(path)
     lengths = {np.asarray(values).shape for _, _, values in columns}
     if len(lengths) != 1:
@@ -39,17 +43,18 @@ def write_timeseries(path: str | Path, columns: list[tuple[str, str, np.ndarray]
         writer.writerow([f"{name} [{unit}]" if unit else name for name, unit, _ in columns])
         data = np.column_stack([np.asarray(values, dtype=float) for _, _, values in columns])
         for row in data:
-            writer.writerow([repr(float(v)) for v in row])  # round-trips exactly
+            writer.writerow(["" if missing and np.isnan(v) else repr(float(v)) for v in row])  # round-trips exactly
     return path
 
 
-def read_table(path: str | Path, what: str = "table") -> dict[str, np.ndarray]:
+def read_table(path: str | Path, what: str = "table", missing: bool = False) -> dict[str, np.ndarray]:
     """Read a numeric CSV table: a header of names (``name [unit]``), then rows of numbers.
 
     Lines starting with ``#`` are comments. Every problem — missing file, not a
     regular UTF-8 file of at most 64 MiB, empty table, a row of the wrong
     length, a duplicated or empty column name, a non-numeric or non-finite
-    entry — raises :class:`InputError` naming the file, the row and the column.
+    entry — raises :class:`InputError` naming the file, the row and the column. With ``missing``, an
+    empty cell is a value that does not exist and reads as NaN (tables written with ``missing=True``).
 
     Returns
     -------
@@ -78,6 +83,9 @@ def read_table(path: str | Path, what: str = "table") -> dict[str, np.ndarray]:
         if len(row) != len(header):
             raise InputError(f"{path}, line {r}: {len(row)} values, the header has {len(header)} columns")
         for c, cell in enumerate(row):
+            if missing and not cell.strip():
+                data[r - 2, c] = np.nan
+                continue
             try:
                 value = float(cell)
             except ValueError:
@@ -90,6 +98,7 @@ def read_table(path: str | Path, what: str = "table") -> dict[str, np.ndarray]:
     return {name: data[:, k] for k, name in enumerate(header)}
 
 
-def read_timeseries(path: str | Path) -> dict[str, np.ndarray]:
-    """Columns of a file written by :func:`write_timeseries`, keyed by bare name."""
-    return read_table(path, "time series")
+def read_timeseries(path: str | Path, missing: bool = False) -> dict[str, np.ndarray]:
+    """Columns of a file written by :func:`write_timeseries`, keyed by bare name (``missing``: as in
+    :func:`read_table`; a payload search's ``payload_attempts.csv`` needs it)."""
+    return read_table(path, "time series", missing)
