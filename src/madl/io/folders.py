@@ -41,11 +41,8 @@ def write_attempts(path: Path, attempts) -> str:
 
     rows = list(attempts)
 
-    def opt(values):
-        return np.array([np.nan if v is None else v for v in values], dtype=float)
-
-    def if_converged(values):
-        return opt(v if a.converged else None for a, v in zip(rows, values))
+    def if_converged(values):  # NaN (an empty cell) where the solve failed or there is no value
+        return np.array([v if a.converged and v is not None else np.nan for a, v in zip(rows, values)], dtype=float)
 
     write_timeseries(path, [
         ("payload", "kg", np.array([a.payload_kg for a in rows])),
