@@ -74,9 +74,9 @@ def count_band_lus(monkeypatch, module) -> list[int]:
     alive_when_built: list[int] = []
 
     class Counted(BandLU):
-        def __init__(self, *args):
+        def __init__(self, *args, **kwargs):
             alive_when_built.append(len(live))
-            super().__init__(*args)
+            super().__init__(*args, **kwargs)
             live.add(self)
 
     monkeypatch.setattr(module, "BandLU", Counted)

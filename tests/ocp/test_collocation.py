@@ -173,3 +173,124 @@ def test_a_solve_frees_each_band_lu_before_it_builds_the_next(monkeypatch):
     assert traj.success, traj.message
     assert len(traj.solver_stats["stages"]) > 2  # the widths' continuation ran
     assert len(alive_when_built) >= 4 and max(alive_when_built) == 0, alive_when_built
+
+
+def _three_state_ode():
+    """A nonlinear 3-state ODE, its transposed Jacobians, and a smooth path y(t) to evaluate them on."""
+    A = np.array([[0.0, 1.0, 0.0], [-4.0, -0.1, 0.5], [0.3, 0.0, -1.0]])
+
+    def fun(y):
+        return A @ y + np.vstack([np.sin(y[1]) * y[2], y[0] ** 2, np.cos(y[0] * y[1])])
+
+    def jac_t(y):  # (M, n, n), [k] = J_kᵀ
+        J = np.broadcast_to(A, (y.shape[1], 3, 3)).copy()
+        J[:, 0, 1] += np.cos(y[1]) * y[2]
+        J[:, 0, 2] += np.sin(y[1])
+        J[:, 1, 0] += 2 * y[0]
+        J[:, 2, 0] += -np.sin(y[0] * y[1]) * y[1]
+        J[:, 2, 1] += -np.sin(y[0] * y[1]) * y[0]
+        return np.ascontiguousarray(J.transpose(0, 2, 1))
+
+    def path(t):
+        return np.vstack([np.sin(3 * t), np.cos(2 * t), 0.5 * t**2])
+
+    return fun, jac_t, path
+
+
+def test_the_averaged_midpoint_newton_matrix_is_the_exact_one_to_third_order_in_h():
+    """``midpoints=False`` replaces F(y_m) by the mean of F at the interval's nodes: the matrix then differs from the
+    exact one (checked against differences of the residual above) by h/3·(F_m − mean) = O(h³). Measured on meshes of
+    h and h/2 along a smooth path: the difference falls eightfold, and it is not zero (the two matrices differ)."""
+    from madl.ocp.indirect.collocation import _collocation
+    from madl.ocp.indirect.newton_matrix import newton_matrix
+
+    fun, jac_t, path = _three_state_ode()
+    Ja, Jb, Jp = np.eye(3)[:2], np.eye(3)[2:], np.zeros((1, 0))
+    gaps = []
+    for m in (41, 81):
+        t = np.linspace(0.0, 2.0, m)
+        y = path(t)
+        _, _, ym, _ = _collocation(fun, t, y)
+        exact = newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp).toarray()
+        mean = newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp, midpoints=False).toarray()
+        gaps.append(np.max(np.abs(exact - mean)))
+    assert gaps[1] > 0
+    assert 6.5 < gaps[0] / gaps[1] < 9.5, gaps  # 2³ = 8
+
+
+@pytest.mark.parametrize("exact_matrix", [True, False])
+def test_newton_with_either_matrix_solves_the_bratu_problem(exact_matrix):
+    """y'' + λ·e^y = 0, y(0) = y(1) = 0 (Bratu), whose lower solution is y = −2·ln(cosh((t − ½)·θ/2)/cosh(θ/4)) with
+    θ = √(2λ)·cosh(θ/4). With the exact Newton matrix and with the averaged-midpoint one (the default) the collocation
+    Newton converges, in the same number of iterations give or take one, to the closed form."""
+    from scipy.optimize import brentq
+
+    lam = 2.0
+    theta = brentq(lambda th: th - np.sqrt(2 * lam) * np.cosh(th / 4), 0.1, 4.0)  # the lower branch's root
+
+    def fun(y):
+        return np.vstack([y[1], -lam * np.exp(y[0])])
+
+    def jac_t(y):
+        J = np.zeros((y.shape[1], 2, 2))
+        J[:, 1, 0] = 1.0  # d(y0')/dy1, transposed
+        J[:, 0, 1] = -lam * np.exp(y[0])
+        return J
+
+    t = np.linspace(0.0, 1.0, 41)
+    runs = {}
+    for exact in (exact_matrix, not exact_matrix):
+        sol = solve_collocation(fun, jac_t, lambda ya: (ya[:1], np.array([[1.0, 0.0]])),
+                                lambda yb, p: (yb[:1], np.array([[1.0, 0.0]]), np.zeros((1, 0))),
+                                t, np.zeros((2, t.size)), tol=1e-8, exact_matrix=exact)
+        assert sol.success, sol.message
+        runs[exact] = sol
+    sol = runs[exact_matrix]
+    closed = -2 * np.log(np.cosh((sol.x - 0.5) * theta / 2) / np.cosh(theta / 4))
+    np.testing.assert_allclose(sol.y[0], closed, rtol=0, atol=1e-7)
+    assert abs(runs[True].niter - runs[False].niter) <= 1
+
+
+def test_the_averaged_matrix_is_built_near_a_solution_only(monkeypatch):
+    """With ``exact_matrix=False`` a Newton matrix is averaged only where the iterate's largest scaled defect is at
+    most AVERAGED_MATRIX_DEFECT: from a start far from the solution (zeros) the first matrix is exact, from one near it
+    (the closed form, perturbed by 1e-5) it is averaged, and with ``exact_matrix=True`` every one is exact."""
+    import madl.ocp.indirect.collocation as collocation
+    from madl.ocp.indirect.newton_matrix import BandLU
+
+    built: list[bool] = []
+
+    class Recorded(BandLU):
+        def __init__(self, *args, midpoints=True):
+            built.append(midpoints)
+            super().__init__(*args, midpoints=midpoints)
+
+    monkeypatch.setattr(collocation, "BandLU", Recorded)
+    from scipy.optimize import brentq
+
+    lam = 2.0  # Bratu, as above
+    theta = brentq(lambda th: th - np.sqrt(2 * lam) * np.cosh(th / 4), 0.1, 4.0)
+
+    def fun(y):
+        return np.vstack([y[1], -lam * np.exp(y[0])])
+
+    def jac_t(y):
+        J = np.zeros((y.shape[1], 2, 2))
+        J[:, 1, 0] = 1.0
+        J[:, 0, 1] = -lam * np.exp(y[0])
+        return J
+
+    t = np.linspace(0.0, 1.0, 41)
+    closed = -2 * np.log(np.cosh((t - 0.5) * theta / 2) / np.cosh(theta / 4))
+    near = np.vstack([closed, -theta * np.tanh((t - 0.5) * theta / 2)]) + 1e-5 * np.sin(7 * t)
+    bcs = (lambda ya: (ya[:1], np.array([[1.0, 0.0]])),
+           lambda yb, p: (yb[:1], np.array([[1.0, 0.0]]), np.zeros((1, 0))))
+    firsts = {}
+    for name, y0, exact in (("far", np.zeros((2, t.size)), False), ("near", near, False), ("exact", near, True)):
+        built.clear()
+        sol = solve_collocation(fun, jac_t, *bcs, t, y0, tol=1e-8, refine=False, exact_matrix=exact)
+        assert sol.success, sol.message
+        firsts[name] = list(built)
+    assert firsts["far"][0] is True  # exact: far from the solution
+    assert firsts["near"][0] is False  # averaged: near it
+    assert all(firsts["exact"])

@@ -124,6 +124,7 @@ def solve_collocation(
     refine: bool = True,
     max_nodes: int = 100_000,
     refine_unconverged: bool = True,
+    exact_matrix: bool = False,
 ) -> BvpResult:
     """Solve y' = fun(y) with separated boundary conditions by collocation on ``t`` (refined where needed).
 
@@ -154,6 +155,13 @@ def solve_collocation(
     refine_unconverged
         When Newton does not converge on a mesh, refine it where the residual is large and go on
         (at most three times in a row), as solve_bvp does for an initial mesh too coarse for the solution.
+    exact_matrix
+        Newton's matrix with the Jacobian evaluated at every interval's midpoint (True), or (False, the default)
+        with the midpoint Jacobian taken as the mean of its two nodes' wherever the iterate's largest scaled defect
+        is at most ``AVERAGED_MATRIX_DEFECT`` (:func:`~madl.ocp.indirect.newton_matrix._blocks`; ``solve_indirect``
+        asks for it on warm starts only). The residual, and so the answer to ``tol``, is the same either way; the
+        averaged matrix costs 1.71 s instead of 2.10 s at two modes per link on paper case 1, 6.4 s instead of 8.1 s
+        at three (``benchmarks/bench_chord_cost.py``).
 
     Returns
     -------
@@ -169,7 +177,8 @@ def solve_collocation(
     while True:
         lu = None  # (the last mesh's factorisation is not needed on the next: freed before that one's is built)
         status, message, it, y, p, parts, lu = _newton(fun, jac_t, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats,
-                                                       stall=None if refine_unconverged else 4)
+                                                       stall=None if refine_unconverged else 4,
+                                                       exact_matrix=exact_matrix)
         total_iter += it
         f = parts[1]
         finite = np.all(np.isfinite(y)) and np.all(np.isfinite(f))
@@ -207,16 +216,29 @@ def solve_collocation(
                      lu=lu if status == 0 else None)
 
 
-def jacobian_cost_in_steps(n: int) -> float:
+# The averaged-midpoint Newton matrix (``exact_matrix=False``) is built only where the iterate's largest scaled
+# collocation defect is at most this: near a solution the iterate is smooth and the mean of the node Jacobians is
+# the midpoint one to O(h²); far from one it need not be, and which basin Newton's damped path ends in depends on the
+# matrix (measured, paper case 1, one mode per link: with the averaged matrix at every defect, the touch search's
+# 0.5 kg warm starts failed from 0.5 to 1.0 kg and it took 39 solves instead of 18). The payload steps that converge
+# build their first matrix at defects of 1e-3 to 7e-3 (two modes per link, 1/8 kg steps, damped).
+AVERAGED_MATRIX_DEFECT = 1e-2
+
+
+def jacobian_cost_in_steps(n: int, exact_matrix: bool = True) -> float:
     """What a fresh Newton matrix (Jacobian blocks and LU) costs, in chord steps, for ``n`` ODE components.
 
-    Measured wall-time ratios on paper case 1: 6 with one mode per link (n = 30) and 14 with two (n = 38);
-    the LU's banded fill grows as n³, so n³/4500 (6.0 and 12.2), at least 3.
+    Measured on paper case 1 (nonlinear links, the 2-core machine; a chord step is a residual and a solve with
+    the LU; ``python benchmarks/bench_chord_cost.py --modes 1,2,3``): with the exact matrix 6.4, 9.7 and 12.6
+    chord steps at one, two and three modes per link (n = 30, 38, 46), with the averaged-midpoint matrix
+    (``exact_matrix=False``) 5.8, 8.0 and 10.0. Both grow about linearly in n (the LU's n³ against the solve's
+    n² and the Jacobian's n²-sized output): 0.39·n − 5.3 and 0.26·n − 2 (6.4, 9.5, 12.6 and 5.8, 7.9, 10.0),
+    at least 3. (The n³/4500 used before matched one mode only, and put two and three at 12.2 and 21.6.)
     """
-    return max(3.0, n**3 / 4500.0)
+    return max(3.0, 0.39 * n - 5.3 if exact_matrix else 0.26 * n - 2.0)
 
 
-def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=None):
+def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=None, exact_matrix=False):
     """Damped Newton with chord steps on one mesh; (status, message, iterations, y, p, parts, last LU)."""
     n, m = y.shape
     h = np.diff(t)
@@ -238,7 +260,6 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
         return float(np.max(col)), bc_res
 
     r, parts = residual(y, p)
-    jacobian_steps = jacobian_cost_in_steps(n)
     status, message, it = 1, "maximum number of Newton iterations reached", 0
     lu = None
     recompute = True
@@ -260,9 +281,10 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             lu = step_next = None
             tj = time.perf_counter()
             _, _, ym, _, Ja, Jb, Jp, _, _ = parts
+            exact = exact_matrix or converged(parts)[0] > AVERAGED_MATRIX_DEFECT
             if Jp.shape[1] == 0:  # no unknown parameters: a pure band (LAPACK), Jacobian and LU in one
                 try:
-                    lu = BandLU(jac, t, y, ym, Ja, Jb)
+                    lu = BandLU(jac, t, y, ym, Ja, Jb, midpoints=exact)
                 except RuntimeError as exc:
                     status, message = 3, str(exc)
                     break
@@ -271,7 +293,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
                 stats["jacobian_s"] += time.perf_counter() - tj - lu.factor_s
                 stats["lu_s"] += lu.factor_s
             else:
-                J = newton_matrix(jac, t, y, ym, Ja, Jb, Jp)
+                J = newton_matrix(jac, t, y, ym, Ja, Jb, Jp, midpoints=exact)
                 stats["jacobians"] += 1
                 stats["jacobian_s"] += time.perf_counter() - tj
                 tl = time.perf_counter()
@@ -315,7 +337,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             break
         # chord steps while they are cheaper than a fresh Jacobian: with the measured contraction ρ of the last
         # step, the chord needs log(target/defect)/log ρ more steps; a Jacobian costs as much as
-        # JACOBIAN_STEPS(n) of them. A model of the cost, not a timing, so that the iterates (and the answer)
+        # jacobian_cost_in_steps(n) of them. A model of the cost, not a timing, so that the iterates (and the answer)
         # do not depend on the machine's load: results are bit-identical from run to run and worker to worker
         rho = np.sqrt(float(step_new @ step_new) / cost) if cost > 0 else 0.0
         col_now = converged(parts)[0]
@@ -323,6 +345,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             chords_needed = 0.0
         else:
             chords_needed = np.log(1e-3 * tol / col_now) / np.log(min(rho, 0.999))
+        jacobian_steps = jacobian_cost_in_steps(n, exact_matrix or col_now > AVERAGED_MATRIX_DEFECT)  # the next one's
         recompute = alpha < 1.0 or rho > 0.9 or chords_needed > jacobian_steps + 2
         step_next = None if recompute else step_new
         fresh = False

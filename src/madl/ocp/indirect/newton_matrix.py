@@ -66,7 +66,7 @@ def _pattern(*key) -> _Pattern:
 _CHUNK = 128
 
 
-def _blocks(jac_t, t, y, ym, write) -> None:
+def _blocks(jac_t, t, y, ym, write, midpoints: bool = True) -> None:
     """The Hermite–Simpson Newton blocks, computed in chunks of intervals and handed to ``write(a, b, D0, D1)``.
 
     D0[i] = (dc_i/dy_i)ᵀ and D1[i] = (dc_i/dy_{i+1})ᵀ for the intervals a..b-1, with
@@ -77,18 +77,24 @@ def _blocks(jac_t, t, y, ym, write) -> None:
     [k] = J_kᵀ: that is how the compiled evaluation lays them out, and each row of a transposed block is a
     column of the matrix. The chunks run on the compiled functions' thread pool (NumPy releases the GIL in
     matmul and the element-wise steps); each writes its own part of the matrix.
+
+    ``midpoints=False`` takes F_m as the mean of F_i and F_{i+1} instead of evaluating it at the midpoint ym:
+    half the Jacobian evaluations, and a matrix that differs from the exact one by h/3·(F_m − mean) =
+    O(h³·F''): for a Jacobian that oscillates at ω_max, about (ω_max·h)²/24 ≈ 3e-3 of its h·F terms on the
+    frequency-sized mesh. Newton's answer is set by the residual, which stays exact; only the step is
+    approximate (see ``solve_collocation``).
     """
     from madl.codegen import THREADS, _pool
 
     n, m = y.shape
     FT = jac_t(y)  # (m, n, n)
-    FmT = jac_t(ym)  # (m-1, n, n)
+    FmT = jac_t(ym) if midpoints else None  # (m-1, n, n)
     idx = np.arange(n)
     hs = np.diff(t)[:, None, None]
 
     def chunk(a: int, b: int) -> None:
         h = hs[a:b]
-        Fm = FmT[a:b]
+        Fm = FmT[a:b] if midpoints else 0.5 * (FT[a:b] + FT[a + 1 : b + 1])
         common = Fm * (h / 3)
         D0 = np.matmul(FT[a:b], Fm)
         D0 *= -(h**2) / 12
@@ -112,7 +118,7 @@ def _blocks(jac_t, t, y, ym, write) -> None:
             chunk(a, b)
 
 
-def newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp) -> csc_matrix:
+def newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp, midpoints: bool = True) -> csc_matrix:
     """The banded Newton matrix (rows: bc_a, c_0.., bc_b; columns: y_0.., p), written directly as CSC."""
     n, m = y.shape
     n_a, n_b, n_p = Ja.shape[0], Jb.shape[0], Jp.shape[1]
@@ -138,7 +144,7 @@ def newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp) -> csc_matrix:
         if b == m - 1:
             last[:, :n] = D1[-1]
 
-    _blocks(jac_t, t, y, ym, write)
+    _blocks(jac_t, t, y, ym, write, midpoints)
     return csc_matrix((data, pat.indices, pat.indptr), shape=(pat.size, pat.size))
 
 
@@ -154,7 +160,7 @@ class BandLU:
     three-mode matrix, whose band takes 1.4 GB.
     """
 
-    def __init__(self, jac_t, t, y, ym, Ja, Jb):
+    def __init__(self, jac_t, t, y, ym, Ja, Jb, midpoints: bool = True):
         from numpy.lib.stride_tricks import as_strided
         from scipy.linalg import lapack
 
@@ -182,7 +188,7 @@ class BandLU:
             d0[a:b] = D0
             d1[a:b] = D1
 
-        _blocks(jac_t, t, y, ym, write)
+        _blocks(jac_t, t, y, ym, write, midpoints)
         started = time.perf_counter()
         self.lub, self.piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=True)
         self.factor_s = time.perf_counter() - started

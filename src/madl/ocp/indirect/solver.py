@@ -360,10 +360,14 @@ def _run_bvp(spec, fns: TpbvpFunctions, bcs: BoundaryFunctions, t, y, nu, s, opt
         max_nodes = min(max_nodes, max(1000, NODE_GROWTH * t.size))
     if options.engine is Engine.COLLOCATION:
         # a warm start is on the guess's mesh already: when Newton fails there, finer meshes do not rescue it
-        # (measured: payload steps that fail refined on to 17,000 nodes for 40 s), the caller's continuation does
+        # (measured: payload steps that fail refined on to 17,000 nodes for 40 s), the caller's continuation does.
+        # Near the solution its Newton matrix takes the midpoint Jacobians as the mean of the nodes' (half the
+        # Jacobian evaluations; collocation.AVERAGED_MATRIX_DEFECT). A cold start keeps the exact matrix: far from
+        # the solution, which basin its Newton path ends in depends on the matrix (measured: a default seed past a
+        # fold converged to another extremal with the averaged one, and failed with the exact one, as before)
         return solve_collocation(fun, jac_t, bc_a, bc_b, t, y, nu if k else None, tol=tol or options.tol,
                                  refine=refine, max_nodes=max_nodes, max_iter=options.max_iter,
-                                 refine_unconverged=not warm)
+                                 refine_unconverged=not warm, exact_matrix=not warm)
 
     def bc(ya, yb, pp=None):
         return np.concatenate([bc_a(ya)[0], bc_b(yb, pp)[0]])
@@ -419,7 +423,6 @@ def solve_indirect(
         Raise :class:`ConvergenceError` (carrying the judged result) instead of returning a failed one.
     progress
         Called with a one-line description of each stage (for a live display).
-
     Returns
     -------
     Trajectory
