@@ -71,11 +71,19 @@ def main() -> None:
     parser.add_argument("--modes", default="1,2", help="modes per link, comma-separated (default 1,2)")
     parser.add_argument("--repeats", type=int, default=4)
     args = parser.parse_args()
+    try:
+        modes = [int(m) for m in args.modes.split(",")]
+    except ValueError:
+        parser.error(f"--modes {args.modes!r}: must be whole numbers of modes per link, comma-separated (e.g. 1,2,3)")
+    if any(m < 1 for m in modes):
+        parser.error(f"--modes {args.modes!r}: each must be at least 1")
+    if args.repeats < 1:
+        parser.error(f"--repeats {args.repeats}: must be at least 1")
     print("| modes | n | nodes | matrix, exact | matrix, averaged | chord step | exact / chord (model) "
           "| averaged / chord (model) |")
     print("|---|---|---|---|---|---|---|---|")
-    for modes in (int(m) for m in args.modes.split(",")):
-        r = measure(modes, args.repeats)
+    for m in modes:
+        r = measure(m, args.repeats)
         print(f"| {r['modes']} | {r['n']} | {r['nodes']} | {r['exact_s']:.3f} s | {r['averaged_s']:.3f} s "
               f"| {r['chord_s']:.3f} s | {r['exact_steps']:.1f} ({r['model_exact']:.1f}) "
               f"| {r['averaged_steps']:.1f} ({r['model_averaged']:.1f}) |", flush=True)

@@ -79,6 +79,41 @@ def test_refinement_puts_nodes_where_the_residual_is_and_meets_the_tolerance():
     assert h[: 5].mean() < 0.2 * h[-5:].mean()  # refined where the layer is
 
 
+def _three_state_ode(A):
+    """A nonlinear 3-state ODE y' = A·y + g(y) and its transposed Jacobians ((M, n, n), [k] = J_kᵀ)."""
+
+    def fun(y):
+        return A @ y + np.vstack([np.sin(y[1]) * y[2], y[0] ** 2, np.cos(y[0] * y[1])])
+
+    def jac_t(y):
+        J = np.broadcast_to(A, (y.shape[1], 3, 3)).copy()
+        J[:, 0, 1] += np.cos(y[1]) * y[2]
+        J[:, 0, 2] += np.sin(y[1])
+        J[:, 1, 0] += 2 * y[0]
+        J[:, 2, 0] += -np.sin(y[0] * y[1]) * y[1]
+        J[:, 2, 1] += -np.sin(y[0] * y[1]) * y[0]
+        return np.ascontiguousarray(J.transpose(0, 2, 1))
+
+    return fun, jac_t
+
+
+def _bratu(lam):
+    """y'' + λ·e^y = 0 as a first-order system, its transposed Jacobians, and θ of its lower solution
+    y = −2·ln(cosh((t − ½)·θ/2)/cosh(θ/4)), θ = √(2λ)·cosh(θ/4)."""
+    from scipy.optimize import brentq
+
+    def fun(y):
+        return np.vstack([y[1], -lam * np.exp(y[0])])
+
+    def jac_t(y):
+        J = np.zeros((y.shape[1], 2, 2))
+        J[:, 1, 0] = 1.0  # d(y0')/dy1, transposed
+        J[:, 0, 1] = -lam * np.exp(y[0])
+        return J
+
+    return fun, jac_t, brentq(lambda th: th - np.sqrt(2 * lam) * np.cosh(th / 4), 0.1, 4.0)
+
+
 @pytest.mark.parametrize("m", [2, 3, 1500])
 def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
     """The assembled banded Newton matrix against central differences of the residual vector.
@@ -90,19 +125,7 @@ def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
     from madl.ocp.indirect.newton_matrix import newton_matrix
 
     rng = np.random.default_rng(3)
-    A = rng.normal(size=(3, 3))
-
-    def fun(y):
-        return A @ y + np.vstack([np.sin(y[1]) * y[2], y[0] ** 2, np.cos(y[0] * y[1])])
-
-    def jac_t(y):  # (M, n, n), [k] = J_kᵀ
-        J = np.broadcast_to(A, (y.shape[1], 3, 3)).copy()
-        J[:, 0, 1] += np.cos(y[1]) * y[2]
-        J[:, 0, 2] += np.sin(y[1])
-        J[:, 1, 0] += 2 * y[0]
-        J[:, 2, 0] += -np.sin(y[0] * y[1]) * y[1]
-        J[:, 2, 1] += -np.sin(y[0] * y[1]) * y[0]
-        return np.ascontiguousarray(J.transpose(0, 2, 1))
+    fun, jac_t = _three_state_ode(rng.normal(size=(3, 3)))
 
     def bc_a(ya):
         return np.array([ya[0] - 0.1, ya[1] ** 2]), np.array([[1.0, 0, 0], [0, 2 * ya[1], 0]])
@@ -175,28 +198,6 @@ def test_a_solve_frees_each_band_lu_before_it_builds_the_next(monkeypatch):
     assert len(alive_when_built) >= 4 and max(alive_when_built) == 0, alive_when_built
 
 
-def _three_state_ode():
-    """A nonlinear 3-state ODE, its transposed Jacobians, and a smooth path y(t) to evaluate them on."""
-    A = np.array([[0.0, 1.0, 0.0], [-4.0, -0.1, 0.5], [0.3, 0.0, -1.0]])
-
-    def fun(y):
-        return A @ y + np.vstack([np.sin(y[1]) * y[2], y[0] ** 2, np.cos(y[0] * y[1])])
-
-    def jac_t(y):  # (M, n, n), [k] = J_kᵀ
-        J = np.broadcast_to(A, (y.shape[1], 3, 3)).copy()
-        J[:, 0, 1] += np.cos(y[1]) * y[2]
-        J[:, 0, 2] += np.sin(y[1])
-        J[:, 1, 0] += 2 * y[0]
-        J[:, 2, 0] += -np.sin(y[0] * y[1]) * y[1]
-        J[:, 2, 1] += -np.sin(y[0] * y[1]) * y[0]
-        return np.ascontiguousarray(J.transpose(0, 2, 1))
-
-    def path(t):
-        return np.vstack([np.sin(3 * t), np.cos(2 * t), 0.5 * t**2])
-
-    return fun, jac_t, path
-
-
 def test_the_averaged_midpoint_newton_matrix_is_the_exact_one_to_third_order_in_h():
     """``midpoints=False`` replaces F(y_m) by the mean of F at the interval's nodes: the matrix then differs from the
     exact one (checked against differences of the residual above) by h/3·(F_m − mean) = O(h³). Measured on meshes of
@@ -204,7 +205,10 @@ def test_the_averaged_midpoint_newton_matrix_is_the_exact_one_to_third_order_in_
     from madl.ocp.indirect.collocation import _collocation
     from madl.ocp.indirect.newton_matrix import newton_matrix
 
-    fun, jac_t, path = _three_state_ode()
+    fun, jac_t = _three_state_ode(np.array([[0.0, 1.0, 0.0], [-4.0, -0.1, 0.5], [0.3, 0.0, -1.0]]))
+
+    def path(t):
+        return np.vstack([np.sin(3 * t), np.cos(2 * t), 0.5 * t**2])
     Ja, Jb, Jp = np.eye(3)[:2], np.eye(3)[2:], np.zeros((1, 0))
     gaps = []
     for m in (41, 81):
@@ -223,19 +227,7 @@ def test_newton_with_either_matrix_solves_the_bratu_problem(exact_matrix):
     """y'' + λ·e^y = 0, y(0) = y(1) = 0 (Bratu), whose lower solution is y = −2·ln(cosh((t − ½)·θ/2)/cosh(θ/4)) with
     θ = √(2λ)·cosh(θ/4). With the exact Newton matrix and with the averaged-midpoint one (the default) the collocation
     Newton converges, in the same number of iterations give or take one, to the closed form."""
-    from scipy.optimize import brentq
-
-    lam = 2.0
-    theta = brentq(lambda th: th - np.sqrt(2 * lam) * np.cosh(th / 4), 0.1, 4.0)  # the lower branch's root
-
-    def fun(y):
-        return np.vstack([y[1], -lam * np.exp(y[0])])
-
-    def jac_t(y):
-        J = np.zeros((y.shape[1], 2, 2))
-        J[:, 1, 0] = 1.0  # d(y0')/dy1, transposed
-        J[:, 0, 1] = -lam * np.exp(y[0])
-        return J
+    fun, jac_t, theta = _bratu(2.0)
 
     t = np.linspace(0.0, 1.0, 41)
     runs = {}
@@ -266,19 +258,7 @@ def test_the_averaged_matrix_is_built_near_a_solution_only(monkeypatch):
             super().__init__(*args, midpoints=midpoints)
 
     monkeypatch.setattr(collocation, "BandLU", Recorded)
-    from scipy.optimize import brentq
-
-    lam = 2.0  # Bratu, as above
-    theta = brentq(lambda th: th - np.sqrt(2 * lam) * np.cosh(th / 4), 0.1, 4.0)
-
-    def fun(y):
-        return np.vstack([y[1], -lam * np.exp(y[0])])
-
-    def jac_t(y):
-        J = np.zeros((y.shape[1], 2, 2))
-        J[:, 1, 0] = 1.0
-        J[:, 0, 1] = -lam * np.exp(y[0])
-        return J
+    fun, jac_t, theta = _bratu(2.0)
 
     t = np.linspace(0.0, 1.0, 41)
     closed = -2 * np.log(np.cosh((t - 0.5) * theta / 2) / np.cosh(theta / 4))

@@ -281,7 +281,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
             lu = step_next = None
             tj = time.perf_counter()
             _, _, ym, _, Ja, Jb, Jp, _, _ = parts
-            exact = exact_matrix or converged(parts)[0] > AVERAGED_MATRIX_DEFECT
+            exact = exact_matrix or col > AVERAGED_MATRIX_DEFECT  # (col: this iterate's defect, above)
             if Jp.shape[1] == 0:  # no unknown parameters: a pure band (LAPACK), Jacobian and LU in one
                 try:
                     lu = BandLU(jac, t, y, ym, Ja, Jb, midpoints=exact)
