@@ -9,7 +9,8 @@ process) loads it in milliseconds.
 
 The user is told once per process, on stderr, when a compile is under way and
 when no C compiler was found (the uncompiled Function is used then). Set
-``MADL_COMPILE=0`` to never compile.
+``MADL_COMPILE=0`` to never compile, and ``MADL_CFLAGS`` (e.g. ``"-O2"``) to compile with other optimisation
+flags than ``-O1`` (:func:`optimisation_flags`; the cache keeps each set's libraries apart).
 """
 
 from __future__ import annotations
@@ -31,9 +32,14 @@ from madl.errors import MadlError
 
 __all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled_with_jacobian", "native",
            "native_many", "NativeFunction",
-           "compile_source", "cache_dir", "compiler_available", "CompileStats", "compile_stats"]
+           "compile_source", "cache_dir", "compiler_available", "optimisation_flags", "CompileStats", "compile_stats"]
 
 FLAGS = ("-O1", "-fPIC", "-shared")
+# Measured, the two-mode TPBVP Jacobian of paper case 1 (1.7 MB of C; `python benchmarks/bench_compile_flags.py
+# --flags="-O1,-O1 -fgcse,-O2"`, 2026-12-22): -O1 -fgcse evaluates it 0.85-0.91 times as long as -O1 and compiles it
+# 1.12 times as long, -O2 0.61-0.86 and 1.56-1.68; the outputs the same to the bit. At -O1 -fgcse the first compile
+# of the two-mode model took 67 s against 58 s at -O1 (`bench_speed.py --only compile-2`, over the 60 s target),
+# so -O1 stays the default and a long study can ask for more with MADL_CFLAGS.
 THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
 # a batch of points is split between threads when one thread would take longer than this (measured, paper case 1:
 # the 1-mode TPBVP right-hand side, 5 ms a batch, is slower on two threads; the 2-mode one, 58 ms, 1.5x faster)
@@ -75,6 +81,26 @@ def cache_dir() -> Path:
     return Path(os.environ.get("MADL_CACHE_DIR", Path.home() / ".cache" / "madl"))
 
 
+def optimisation_flags() -> tuple[str, ...]:
+    """The optimisation flags compiles use: ``$MADL_CFLAGS`` split at spaces, or ``-O1`` when it is unset or empty.
+
+    Raises MadlError when a word of it is not a compiler option (does not start with '-').
+    """
+    value = os.environ.get("MADL_CFLAGS", "").strip()
+    if not value:
+        return FLAGS[:1]
+    words = tuple(value.split())
+    bad = [w for w in words if not w.startswith("-")]
+    if bad:
+        raise MadlError(f"MADL_CFLAGS = {value!r}: {bad[0]!r} is not a compiler option; give gcc options that start "
+                        f"with '-', e.g. MADL_CFLAGS=\"-O2\" (unset: -O1)")
+    return words
+
+
+def _flags() -> tuple[str, ...]:
+    return (*optimisation_flags(), *FLAGS[1:])
+
+
 def compiler_available() -> str | None:
     """Path of the C compiler, or None (also None when ``MADL_COMPILE=0``)."""
     if os.environ.get("MADL_COMPILE", "1") == "0":
@@ -103,7 +129,8 @@ def compile_source(name: str, source: bytes) -> Path | None:
     if cc is None:
         tell_uncompiled()
         return None
-    key = hashlib.sha256(source + " ".join(FLAGS).encode() + ca.__version__.encode()).hexdigest()[:20]
+    flags = _flags()
+    key = hashlib.sha256(source + " ".join(flags).encode() + ca.__version__.encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}_{key}.so"
     if target.exists():
         compile_stats.cache_hits += 1
@@ -111,13 +138,13 @@ def compile_source(name: str, source: bytes) -> Path | None:
     target.parent.mkdir(parents=True, exist_ok=True)
     if not compile_stats.told_compiling:
         compile_stats.told_compiling = True
-        _tell(f"compiling model functions with {Path(cc).name} -O1 (once; cached in {target.parent})")
+        _tell(f"compiling model functions with {Path(cc).name} {' '.join(flags[:-2])} (once; cached in {target.parent})")
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         source_path = Path(tmp) / f"{name}.c"
         source_path.write_bytes(source)
         partial = Path(tmp) / target.name
-        proc = subprocess.run([cc, *FLAGS, str(source_path), "-o", str(partial), "-lm"], capture_output=True, text=True)
+        proc = subprocess.run([cc, *flags, str(source_path), "-o", str(partial), "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
             raise MadlError(f"compiling {name} failed ({cc}): {proc.stderr.strip()[:500]}")
         staged = target.with_suffix(f".{os.getpid()}.tmp")

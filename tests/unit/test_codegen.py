@@ -100,3 +100,32 @@ def test_columns_work_in_a_forked_child(tmp_path, monkeypatch):
         proc.kill()
     assert not alive, "the child hung on the parent's thread pool"
     assert queue.get(timeout=5) == float(nat.columns(X, y)[0].sum())
+
+
+def test_madl_cflags_chooses_the_optimisation_flags_and_keeps_their_libraries_apart(tmp_path, monkeypatch):
+    """MADL_CFLAGS="-O2" compiles another library (its own cache entry) with the same outputs; unset, -O1."""
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("MADL_CFLAGS", raising=False)
+    assert codegen.optimisation_flags() == ("-O1",)
+    fn = _fn("cg_flags")
+    x, y = np.array([0.3, -0.2, 1.1]), np.array([0.7, -1.5])
+    plain = [np.array(o) for o in codegen.compiled(fn)(x, y)]
+    assert len(list(tmp_path.glob("cg_flags_*.so"))) == 1
+    monkeypatch.setenv("MADL_CFLAGS", "-O2  -fno-math-errno")
+    assert codegen.optimisation_flags() == ("-O2", "-fno-math-errno")
+    codegen._loaded.clear()
+    codegen._by_identity.clear()
+    other = [np.array(o) for o in codegen.compiled(_fn("cg_flags"))(x, y)]
+    assert len(list(tmp_path.glob("cg_flags_*.so"))) == 2
+    for a, b in zip(other, plain):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
+
+
+def test_madl_cflags_that_are_not_compiler_options_are_refused_by_name(monkeypatch):
+    import pytest
+
+    from madl.errors import MadlError
+
+    monkeypatch.setenv("MADL_CFLAGS", "-O2 fast")
+    with pytest.raises(MadlError, match=r"MADL_CFLAGS = '-O2 fast': 'fast' is not a compiler option"):
+        codegen.optimisation_flags()
