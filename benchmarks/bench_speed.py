@@ -18,7 +18,9 @@ speed varies between runs (:func:`reference_solve_s`). On the idle 2-core machin
 Both answers are replayed through the same forward simulation (CVODES) and the
 table shows the wall times, the ratio baseline/madl, both costs and both replay
 accuracies h = ½‖Φ(x_sim(tf))‖² (eq. 3.7). madl's figures are from a warm compile
-cache (one warm-up solve at another payload first); the compile row times an
+cache (the functions a solve compiles, compiled first, and one warm-up solve at another
+payload; the JSON's ``compiles_while_timed`` counts anything compiled after that, and the table says so
+when it is not 0); the compile row times an
 empty cache in a fresh process.
 
 Usage::
@@ -187,10 +189,20 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
         from madl.ocp.indirect import IndirectOptions
         from madl.ocp.solve import solve
 
-        # warm the compile cache (and the per-structure function caches) at another payload
-        solve(_spec(link_model, modes, payload=1.0, kelvin_voigt=beta), IndirectOptions(), raise_on_failure=False)
+        from madl.codegen import compile_stats, compiled_with_jacobian
+        from madl.ocp.indirect.tpbvp import tpbvp_functions
+
+        # warm the compile cache (and the per-structure function caches) at another payload: what a solve compiles,
+        # explicitly, and one solve. (The solve alone is not enough: undamped at two modes per link it fails at
+        # 1.0 kg before its replay, and the first timed solve then compiled f with its Jacobian, 15-20 s of it)
+        warm_spec = _spec(link_model, modes, payload=1.0, kelvin_voigt=beta)
+        tpbvp_functions(warm_spec, bounded=False, compile=True)
+        tpbvp_functions(warm_spec, bounded=True, compile=True)
+        compiled_with_jacobian(warm_spec.model.functions.f)
+        solve(warm_spec, IndirectOptions(), raise_on_failure=False)
         reference_solve_s()  # (its functions loaded: the first timing is not a load)
         reference_before = reference_solve_s()
+        compiled_before = compile_stats.compiled
         if kind == "solve":
             spec = _spec(link_model, modes)
             start = time.perf_counter()
@@ -218,6 +230,8 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
                        else res.trajectory.replay.h)
     if kind != "compile":
         out["reference_s"] = 0.5 * (reference_before + reference_solve_s())
+        # anything compiled after the warm-up was timed with the problem: say so (it should be none)
+        out["compiles_while_timed"] = compile_stats.compiled - compiled_before
         out["madl_in_reference_solves"] = out["madl_s"] / out["reference_s"]
     out["peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     out["peak_rss_children_gb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2**20
@@ -284,6 +298,9 @@ def main() -> None:
             line += (f" {b['time_s']:12.1f} {ratio:6.1f} {b['cost']:12.7g} {b['replay_h']:9.1e}"
                      f"  ({b['status']}, {b['iterations']} it, {b['intervals']} int)")
         print(line)
+        if r.get("compiles_while_timed"):
+            print(f"{'':12} note: {r['compiles_while_timed']} function(s) compiled while this problem was timed; "
+                  f"its time includes them")
     with open(args.json, "w") as fh:
         json.dump({"machine_cores": os.cpu_count(), "rows": rows}, fh, indent=2, default=str)
     print(f"wrote {args.json}")
