@@ -38,7 +38,7 @@ def measure(modes: int, flag_sets: list[list[str]], repeats: int) -> list[dict]:
     sys.path.insert(0, str(Path(__file__).parent))
     import bench_speed
 
-    from madl.codegen import NativeFunction, _columns_source, _dense_outputs, _source, compiler_available
+    from madl.codegen import BUILD, NativeFunction, _columns_source, _dense_outputs, _source, compiler_available
     from madl.ocp.indirect import IndirectOptions
     from madl.ocp.indirect.tpbvp import tpbvp_functions
     from madl.ocp.solve import solve
@@ -56,7 +56,6 @@ def measure(modes: int, flag_sets: list[list[str]], repeats: int) -> list[dict]:
     source = _source(dense) + _columns_source(dense.name())
     p, s = np.asarray(spec.p, dtype=float), np.array([1.0])
     rows = []
-    build = ["-fPIC", "-shared"]  # with every set, as in madl.codegen.FLAGS
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / f"{dense.name()}.c"
         src.write_bytes(source)
@@ -64,7 +63,7 @@ def measure(modes: int, flag_sets: list[list[str]], repeats: int) -> list[dict]:
         for k, flags in enumerate(flag_sets):
             lib = Path(tmp) / f"variant{k}.so"
             start = time.perf_counter()
-            proc = subprocess.run([cc, *flags, *build, str(src), "-o", str(lib), "-lm"], capture_output=True, text=True)
+            proc = subprocess.run([cc, *flags, *BUILD, str(src), "-o", str(lib), "-lm"], capture_output=True, text=True)
             compile_s = time.perf_counter() - start
             if proc.returncode != 0:
                 raise SystemExit(f"bench_compile_flags: gcc {' '.join(flags)} failed: {proc.stderr.strip()[:300]}")
@@ -110,4 +109,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:  # Ctrl-C: gcc, a child of this process, got it too
+        print("bench_compile_flags: interrupted", file=sys.stderr)
+        sys.exit(130)

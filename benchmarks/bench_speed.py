@@ -164,6 +164,16 @@ def reference_solve_s() -> float:
     return time.perf_counter() - start
 
 
+def _compile_what_a_solve_compiles(spec) -> None:
+    """The TPBVP functions, unbounded and bounded, and f with its Jacobian (the replay's and the seed's)."""
+    from madl.codegen import compiled_with_jacobian
+    from madl.ocp.indirect.tpbvp import tpbvp_functions
+
+    tpbvp_functions(spec, bounded=False, compile=True)
+    tpbvp_functions(spec, bounded=True, compile=True)
+    compiled_with_jacobian(spec.model.functions.f)
+
+
 def run_problem(name: str, baseline_limit_s: float) -> dict:
     """Runs in the child process: madl (warm cache) and, for solves, the baseline."""
     kind, link_model, modes, target = PROBLEMS[name]
@@ -176,29 +186,20 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
 
         spec = _spec(link_model, modes)
         start = time.perf_counter()
-        # what a first solve compiles: the TPBVP functions (and f with its Jacobian for the replay)
-        from madl.codegen import compiled_with_jacobian
-        from madl.ocp.indirect.tpbvp import tpbvp_functions
-
-        tpbvp_functions(spec, bounded=False, compile=True)
-        tpbvp_functions(spec, bounded=True, compile=True)
-        compiled_with_jacobian(spec.model.functions.f)
+        _compile_what_a_solve_compiles(spec)
         out["madl_s"] = time.perf_counter() - start
         del solve, IndirectOptions
     else:
         from madl.ocp.indirect import IndirectOptions
         from madl.ocp.solve import solve
 
-        from madl.codegen import compile_stats, compiled_with_jacobian
-        from madl.ocp.indirect.tpbvp import tpbvp_functions
+        from madl.codegen import compile_stats
 
         # warm the compile cache (and the per-structure function caches) at another payload: what a solve compiles,
         # explicitly, and one solve. (The solve alone is not enough: undamped at two modes per link it fails at
         # 1.0 kg before its replay, and the first timed solve then compiled f with its Jacobian, 15-20 s of it)
         warm_spec = _spec(link_model, modes, payload=1.0, kelvin_voigt=beta)
-        tpbvp_functions(warm_spec, bounded=False, compile=True)
-        tpbvp_functions(warm_spec, bounded=True, compile=True)
-        compiled_with_jacobian(warm_spec.model.functions.f)
+        _compile_what_a_solve_compiles(warm_spec)
         solve(warm_spec, IndirectOptions(), raise_on_failure=False)
         reference_solve_s()  # (its functions loaded: the first timing is not a load)
         reference_before = reference_solve_s()

@@ -34,7 +34,9 @@ __all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled
            "native_many", "NativeFunction",
            "compile_source", "cache_dir", "compiler_available", "optimisation_flags", "CompileStats", "compile_stats"]
 
-FLAGS = ("-O1", "-fPIC", "-shared")
+OPTIMISATION = ("-O1",)  # unless MADL_CFLAGS says otherwise (optimisation_flags)
+BUILD = ("-fPIC", "-shared")  # a shared library, whatever the optimisation
+FLAGS = OPTIMISATION + BUILD  # the default command line (its text is part of the cache key)
 # Measured, the two-mode TPBVP Jacobian of paper case 1 (1.7 MB of C; `python benchmarks/bench_compile_flags.py
 # --flags="-O1,-O1 -fgcse,-O2"`, 2026-12-22): -O1 -fgcse evaluates it 0.85-0.91 times as long as -O1 and compiles it
 # 1.12 times as long, -O2 0.61-0.86 and 1.56-1.68; the outputs the same to the bit. At -O1 -fgcse the first compile
@@ -88,17 +90,13 @@ def optimisation_flags() -> tuple[str, ...]:
     """
     value = os.environ.get("MADL_CFLAGS", "").strip()
     if not value:
-        return FLAGS[:1]
+        return OPTIMISATION
     words = tuple(value.split())
     bad = [w for w in words if not w.startswith("-")]
     if bad:
         raise MadlError(f"MADL_CFLAGS = {value!r}: {bad[0]!r} is not a compiler option; give gcc options that start "
                         f"with '-', e.g. MADL_CFLAGS=\"-O2\" (unset: -O1)")
     return words
-
-
-def _flags() -> tuple[str, ...]:
-    return (*optimisation_flags(), *FLAGS[1:])
 
 
 def compiler_available() -> str | None:
@@ -129,7 +127,8 @@ def compile_source(name: str, source: bytes) -> Path | None:
     if cc is None:
         tell_uncompiled()
         return None
-    flags = _flags()
+    optimisation = optimisation_flags()
+    flags = (*optimisation, *BUILD)
     key = hashlib.sha256(source + " ".join(flags).encode() + ca.__version__.encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}_{key}.so"
     if target.exists():
@@ -138,7 +137,7 @@ def compile_source(name: str, source: bytes) -> Path | None:
     target.parent.mkdir(parents=True, exist_ok=True)
     if not compile_stats.told_compiling:
         compile_stats.told_compiling = True
-        _tell(f"compiling model functions with {Path(cc).name} {' '.join(flags[:-2])} (once; cached in {target.parent})")
+        _tell(f"compiling model functions with {Path(cc).name} {' '.join(optimisation)} (once; cached in {target.parent})")
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         source_path = Path(tmp) / f"{name}.c"
