@@ -1,6 +1,6 @@
 """gcc flags for the TPBVP Jacobian: compile time against evaluation time, in one process.
 
-madl compiles its CasADi functions with ``-O1`` (``madl.codegen.FLAGS``; ``MADL_CFLAGS`` chooses others). The
+madl compiles its CasADi functions with ``-O1`` (``madl.codegen.OPTIMISATION``; ``MADL_CFLAGS`` chooses others). The
 largest of them, the TPBVP's Jacobian (``ode_jac``: ∂[ẋ; λ̇]/∂y, evaluated at every mesh node and midpoint for
 each exact Newton matrix), sets most of the first compile's time and about 40 % of a Newton matrix's. This script
 generates that function's C source as madl does (the function and its ``_columns`` loop), compiles it with each

@@ -36,7 +36,7 @@ __all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled
 
 OPTIMISATION = ("-O1",)  # unless MADL_CFLAGS says otherwise (optimisation_flags)
 BUILD = ("-fPIC", "-shared")  # a shared library, whatever the optimisation
-FLAGS = OPTIMISATION + BUILD  # the default command line (its text is part of the cache key)
+# (the flags' text, optimisation then build, is part of a library's cache key: compile_source)
 # Measured, the two-mode TPBVP Jacobian of paper case 1 (1.7 MB of C; `python benchmarks/bench_compile_flags.py
 # --flags="-O1,-O1 -fgcse,-O2"`, 2026-12-22): -O1 -fgcse evaluates it 0.85-0.91 times as long as -O1 and compiles it
 # 1.12 times as long, -O2 0.61-0.86 and 1.56-1.68; the outputs the same to the bit. At -O1 -fgcse the first compile
