@@ -98,3 +98,13 @@ def test_feasible_search_usage_errors(tmp_path):
     res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--feasible-search", "continuation",
                               "--starts", "2"])
     assert res.exit_code == 1 and "one start" in res.output
+
+
+def test_seed_is_refused_where_no_indirect_solve_uses_it(tmp_path):
+    cfg = _config(tmp_path)
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--seed", "direct"])
+    assert res.exit_code == 1 and "seed = direct: seeds the indirect solves" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--method", "direct", "--seed", "straight-line"])
+    assert res.exit_code == 1 and "this search has none" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--starts", "2", "--seed", "direct"])
+    assert res.exit_code == 1 and "--starts 2 solves the feasible NLP" in res.output

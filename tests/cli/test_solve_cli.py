@@ -51,3 +51,21 @@ def test_unreachable_goal_exits_1_with_the_reason(tmp_path):
 def test_bad_method_is_a_usage_error(tmp_path):
     res = runner.invoke(app, ["solve", _config(tmp_path), "--method", "shooting"])
     assert res.exit_code == 2
+
+
+def test_seed_errors_name_the_option_and_why(tmp_path):
+    cfg = _config(tmp_path, theta=1.0, tf=1.0)  # a rigid link
+    res = runner.invoke(app, ["solve", cfg, "--seed", "foreshortening-homotopy", "--no-compile"])
+    assert res.exit_code == 1 and "seed = foreshortening-homotopy" in res.output and "links are rigid" in res.output
+    res = runner.invoke(app, ["solve", cfg, "--method", "direct", "--seed", "straight-line", "--no-compile"])
+    assert res.exit_code == 1 and "--seed straight-line: seeds the indirect solver" in res.output
+    res = runner.invoke(app, ["solve", cfg, "--seed", "random"])
+    assert res.exit_code == 2
+
+
+def test_the_straight_line_seed_reaches_the_closed_form_optimum(tmp_path):
+    cfg = _config(tmp_path, theta=1.0, tf=1.0)
+    res = runner.invoke(app, ["solve", cfg, "--seed", "straight-line", "--no-compile", "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert abs(data["cost"] - 6.0) < 1e-6 and "straight line" in data["message"]

@@ -14,6 +14,7 @@ import pytest
 
 from madl.config.load import parse_config
 from madl.config.schema import LinkModel
+from madl.errors import InputError
 from madl.model.model import build_model
 from madl.model.parameters import n_shape_functions
 from tests.conftest import paper_dict
@@ -62,3 +63,25 @@ def test_nonlinear_links_without_foreshortening_are_the_linear_links(modes):
             assert np.max(np.abs(f0 - f_lin)) < 1e-10 * scale
             # and the foreshortening does matter at these states, so the comparison can fail
             assert np.max(np.abs(f1 - f_lin)) > 1e-6 * scale
+
+
+def test_the_model_s_foreshortening_scale_is_the_scaled_kernels():
+    """Model.with_foreshortening puts λ into p as the independent scaling above does, and f follows it."""
+    data = paper_dict(2)
+    cfg = parse_config(data)
+    nonlinear, linear = build_model(cfg, LinkModel.NONLINEAR), build_model(cfg, LinkModel.LINEAR)
+    payload = np.array([3.0, 0.0])
+    p_nl = nonlinear.parameters(payload)
+    for lam in (0.0, 0.3, 1.0):
+        scaled = nonlinear.with_foreshortening(lam)
+        assert scaled.derivation_key == nonlinear.derivation_key  # same functions, no rebuild
+        # the same numbers computed two ways (a scaling of the same floats): equal to rounding
+        np.testing.assert_allclose(scaled.parameters(payload), without_foreshortening(nonlinear, p_nl, lam),
+                                   rtol=1e-14, atol=1e-15)
+    # and the cache keeps the scales apart: the unscaled model's p is unchanged after the scaled ones
+    np.testing.assert_array_equal(nonlinear.parameters(payload), p_nl)
+    assert not np.allclose(nonlinear.with_foreshortening(0.0).parameters(payload), p_nl)
+    with pytest.raises(InputError, match="foreshortening = 1.5: must be a number in \\[0, 1\\]"):
+        nonlinear.with_foreshortening(1.5)
+    with pytest.raises(InputError, match="only the nonlinear links have foreshortening; this model's links are linear"):
+        linear.with_foreshortening(0.5)

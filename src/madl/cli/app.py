@@ -21,7 +21,7 @@ from rich.table import Table
 from rich.text import Text
 
 from madl.cli.common import (AvoidChoice, CompileOption, FeasibleSearch, FigureFormatOption, ForceOption, JsonOption,
-                             LinkModelOption, ModesOption, TouchSearch, apply_avoid, err, fail, figure_formats,
+                             LinkModelOption, ModesOption, SeedOption, TouchSearch, apply_avoid, err, fail, figure_formats,
                              folder_config, load_model, out, out_path, parse_link_models, say, say_error,
                              trajectory_table, with_modes)
 from madl.cli.guard import close_out, open_out
@@ -280,6 +280,7 @@ def solve(
                                                      "clearance, direct solver) or none (ignore them); default: the "
                                                      "config's task.avoidance"),
     compile_: CompileOption = True,
+    seed: SeedOption = None,
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, trajectory.csv and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
@@ -302,7 +303,11 @@ def solve(
     try:
         cfg, model = load_model(config, link_model, modes)
         spec = apply_avoid(build_spec(model, payload_mass=payload, impose_bounds=bounds), avoid)
-        options = options_for(method, intervals=intervals, compile=compile_)
+        if seed is not None and method is not Method.INDIRECT:
+            raise InputError(f"--seed {seed.value}: seeds the indirect solver; --method {method.value} starts from its "
+                             f"own guess")
+        options = options_for(method, intervals=intervals, compile=compile_,
+                              **({} if seed is None else {"seed": seed.seed()}))
         folder = open_out(out_dir, "solve", force)
         with err.status(f"solving ({method.value}, {model.link_model.value}, {spec.payload[0]:g} kg) …") as status:
             traj = solve_ocp(spec, options, raise_on_failure=False,
@@ -357,6 +362,7 @@ def payload(
     workers: Optional[int] = typer.Option(None, "--workers", help="--starts: local cluster worker processes (default: one per core, at most --starts)"),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="--starts: an existing Dask scheduler, e.g. tcp://host:8786"),
     compile_: CompileOption = True,
+    seed: SeedOption = None,
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
@@ -381,6 +387,8 @@ def payload(
     if feasible_search is not None and criterion is not Criterion.FEASIBLE:
         fail(InputError(f"--feasible-search {feasible_search.value}: a search of the feasible criterion; add "
                         f"--criterion feasible (touch searches are chosen by --search)"))
+    if starts > 1 and seed is not None:
+        fail(InputError(f"--seed {seed.value}: seeds indirect solves; --starts {starts} solves the feasible NLP"))
     if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:
         fail(InputError(f"--starts {starts}: the continuation has one start (--m-min); starts are of the feasible NLP "
                         f"(--feasible-search nlp)"))
@@ -396,7 +404,7 @@ def payload(
                           and feasible_search is FeasibleSearch.CONTINUATION else SearchMethod(search.value))
                 study = find_madl(spec, criterion, search=chosen, method=method, m_min=m_min,
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
-                                  scan_max=scan_max, compile=compile_,
+                                  scan_max=scan_max, compile=compile_, seed=None if seed is None else seed.seed(),
                                   progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:

@@ -43,6 +43,25 @@ class AvoidChoice(enum.Enum):
     NONE = "none"
 
 
+class SeedChoice(enum.Enum):
+    """``--seed``: where an indirect solve without a guess starts (madl.ocp.indirect.Seed, by value)."""
+
+    DIRECT = "direct"
+    STRAIGHT_LINE = "straight-line"
+    FORESHORTENING = "foreshortening-homotopy"
+
+    def seed(self):
+        from madl.ocp.indirect import Seed
+
+        return Seed(self.value)
+
+
+SeedOption = Annotated[Optional[SeedChoice], typer.Option(
+    "--seed", case_sensitive=False,
+    help="indirect solves without a guess start from: direct (a coarse direct solve, the default), straight-line, "
+         "or foreshortening-homotopy (linear links: the nonlinear links' optimum continued to them)")]
+
+
 class FeasibleSearch(enum.Enum):
     """``--feasible-search`` of the feasible criterion."""
 

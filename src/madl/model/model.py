@@ -16,7 +16,7 @@ holds the payload and the clamped-mass basis built for it.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -62,6 +62,9 @@ class Model:
         The symbolic derivation the Functions come from (for solvers that build their own).
     build_time_s
         Wall time of the symbolic derivation.
+    foreshortening
+        Scale λ of the nonlinear links' foreshortening kernels S_jk in p: 1, the physical model, unless the
+        model was made by :meth:`with_foreshortening` (a homotopy to the linear links, which λ = 0 gives).
     """
 
     params: RobotParams
@@ -71,12 +74,19 @@ class Model:
     lagrangian: Lagrangian = field(repr=False, compare=False)
     build_time_s: float = 0.0
     config: RobotConfig | None = None
+    foreshortening: float = 1.0
     _maps: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ---------------------------------------------------------------- payload
     @property
     def link_model(self) -> LinkModel:
         return self.params.link_model
+
+    @property
+    def derivation_key(self) -> int:
+        """Identity of the symbolic derivation, shared by this model's :meth:`with_foreshortening` variants: the
+        key of everything built from it (TPBVP functions, transcriptions), which take the rest through p."""
+        return id(self.lagrangian)
 
     @property
     def default_payload(self) -> np.ndarray:
@@ -95,14 +105,30 @@ class Model:
         if pay.shape != (2,):
             raise InputError(f"payload = {np.asarray(payload).tolist()}: must be [m_p (kg), J_p (kg·m²)]")
         m, j = check_payload(pay[0], pay[1])
-        key = ("parameters", m, j)
+        key = ("parameters", m, j, self.foreshortening)
         if key not in self._maps:
             if len([k for k in self._maps if k[0] == "parameters"]) > 512:
                 for k in [k for k in self._maps if k[0] == "parameters"]:
                     del self._maps[k]
             bases = self.params.bases(m, j)
-            self._maps[key] = parameter_vector(self.parameter_layout, self.link_model, self.params.links, bases, m, j)
+            self._maps[key] = parameter_vector(self.parameter_layout, self.link_model, self.params.links, bases, m, j,
+                                               self.foreshortening)
         return self._maps[key].copy()
+
+    def with_foreshortening(self, scale: float) -> "Model":
+        """This nonlinear model with its links' foreshortening scaled by ``scale`` in [0, 1].
+
+        The same derivation and compiled functions (the scale is in p, :func:`parameter_vector`): at 0 its f
+        is the linear model's, at 1 this model's. A homotopy between the two link models
+        (:class:`madl.ocp.indirect.Seed` ``FORESHORTENING``), not a model of a real arm in between.
+        """
+        if self.link_model is not LinkModel.NONLINEAR:
+            raise InputError(f"foreshortening = {scale!r}: only the nonlinear links have foreshortening; this model's "
+                             f"links are {self.link_model.value}")
+        if not (isinstance(scale, (int, float)) and np.isfinite(scale) and 0.0 <= scale <= 1.0):
+            raise InputError(f"foreshortening = {scale!r}: must be a number in [0, 1] (1: the nonlinear model, "
+                             f"0: its links without foreshortening)")
+        return replace(self, foreshortening=float(scale))  # shares _maps: p's cache key holds the scale
 
     def basis(self, link: int, payload=None) -> ModeBasis:
         """The assumed-mode basis of link ``link`` (0-based) when ``payload`` is carried (configured: None)."""

@@ -103,23 +103,31 @@ def link_blocks(layout: ParameterLayout, p) -> list[LinkBlock]:
     return out
 
 
-def _shape_values(basis: ModeBasis, x: np.ndarray, nonlinear: bool) -> np.ndarray:
+def _shape_values(basis: ModeBasis, x: np.ndarray, nonlinear: bool, foreshortening: float = 1.0) -> np.ndarray:
     from madl.model.kinematics import shape_functions
 
-    return shape_functions(basis, x, nonlinear)
+    g = shape_functions(basis, x, nonlinear)
+    if nonlinear and foreshortening != 1.0:
+        g[2 + basis.n:] *= foreshortening  # the kernels S_jk follow [1, x, φ_1..φ_n]
+    return g
 
 
 def parameter_vector(layout: ParameterLayout, link_model: LinkModel, links, bases: tuple[ModeBasis, ...],
-                     payload_mass: float, payload_inertia: float) -> np.ndarray:
-    """p for this payload, from each link's basis (``links``: the LinkParams; ``bases`` from RobotParams.bases)."""
+                     payload_mass: float, payload_inertia: float, foreshortening: float = 1.0) -> np.ndarray:
+    """p for this payload, from each link's basis (``links``: the LinkParams; ``bases`` from RobotParams.bases).
+
+    ``foreshortening`` scales the nonlinear links' kernels S_jk wherever they enter (G, m1, g_tip, samples):
+    1 is the nonlinear model, 0 its links without foreshortening, whose f is the linear model's
+    (tests/physics/test_foreshortening_limit.py).
+    """
     nonlinear = link_model is LinkModel.NONLINEAR
     parts = [np.array([payload_mass, payload_inertia], dtype=float)]
     for i, (link, basis) in enumerate(zip(links, bases)):
         xs, ws = gauss_legendre(0.0, link.length)
-        g = _shape_values(basis, xs, nonlinear)
+        g = _shape_values(basis, xs, nonlinear, foreshortening)
         G = link.rho * (g * ws) @ g.T
         m1 = link.rho * g @ ws
-        g_tip = _shape_values(basis, np.array([link.length]), nonlinear)[:, 0]
+        g_tip = _shape_values(basis, np.array([link.length]), nonlinear, foreshortening)[:, 0]
         n = basis.n
         slope = basis.shape(link.length, 1)[:, 0] if n else np.zeros(0)
         K = basis.stiffness if n else np.zeros((0, 0))
@@ -128,7 +136,7 @@ def parameter_vector(layout: ParameterLayout, link_model: LinkModel, links, base
         # EI·(κ + β·κ̇): its Rayleigh function ½ β ∫ EI (v̇'')² dx = ½ β δ̇ᵀ K δ̇ makes C proportional to K
         C = (np.diag(2.0 * zeta * basis.frequencies * np.diag(basis.generating_mass)) + link.kelvin_voigt * K
              if n else np.zeros((0, 0)))
-        samples = _shape_values(basis, np.linspace(0.0, link.length, SAMPLES_PER_LINK), nonlinear)
+        samples = _shape_values(basis, np.linspace(0.0, link.length, SAMPLES_PER_LINK), nonlinear, foreshortening)
         values = {"G": G, "m1": m1, "g_tip": g_tip, "slope": slope, "K": K, "C": C, "samples": samples}
         for name, (r, c) in layout.shapes(i).items():
             arr = np.asarray(values[name], dtype=float).reshape((r, c), order="F") if r * c else np.zeros((r, c))

@@ -133,6 +133,7 @@ def find_madl(
     compile: bool = True,
     intervals: int | None = None,
     starts: int = 1,
+    seed=None,
     progress: Callable[[str], None] | None = None,
 ) -> PayloadStudy:
     """The maximum allowable dynamic load of ``spec``'s task.
@@ -158,6 +159,9 @@ def find_madl(
         (:func:`~madl.payload.multistart.feasible_starts`, one after the
         other) and keep the best replayed maximum; the study's ``starts``
         lists every distinct maximum. 1: the single seed of :func:`feasible_seed`.
+    seed
+        A :class:`~madl.ocp.indirect.Seed` for the indirect solves that start without a guess (touch, and
+        feasible by continuation); None: the solver's default.
     """
     from madl.ocp.solve import options_for
 
@@ -167,13 +171,20 @@ def find_madl(
     if criterion is Criterion.TOUCH and search in (SearchMethod.NLP, SearchMethod.CONTINUATION):
         raise InputError(f"search = {search.value}: a search of the feasible criterion; use two-stage or bisection "
                          f"for touch")
+    indirect_solves = (criterion is Criterion.TOUCH and method is Method.INDIRECT) or (
+        criterion is Criterion.FEASIBLE and search is SearchMethod.CONTINUATION)
+    if seed is not None and not indirect_solves:
+        raise InputError(f"seed = {getattr(seed, 'value', seed)}: seeds the indirect solves (touch with the indirect "
+                         f"method, or feasible by continuation); this search has none")
+    seeded = {} if seed is None else {"seed": seed}
     if criterion is Criterion.FEASIBLE and search is SearchMethod.CONTINUATION:
         if starts != 1:
             raise InputError(f"starts = {starts}: the continuation has one start (the smallest payload); starts are "
                              f"of the feasible NLP")
         from madl.payload.feasible import feasible_by_continuation
 
-        result = feasible_by_continuation(spec, options_for(Method.INDIRECT, compile=compile, intervals=intervals),
+        result = feasible_by_continuation(spec, options_for(Method.INDIRECT, compile=compile, intervals=intervals,
+                                                            **seeded),
                                           m_min=m_min, step=step, e=e, m_max=m_max, progress=progress)
         return PayloadStudy(spec, result, seed_note=f"bounded solves continued from {m_min:g} kg")
     if scan and not (np.isfinite(scan_max) and scan_max > m_min):
@@ -205,7 +216,7 @@ def find_madl(
         result = max_feasible_payload(spec, options_for(Method.DIRECT, compile=compile, intervals=intervals),
                                       m_max=m_max, guess=seed)
         return PayloadStudy(spec, result, seed=seed, seed_note=note)
-    evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals))
+    evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded))
     scanned: list[Attempt] = []
     for m in np.linspace(m_min, scan_max, scan) if scan else ():
         attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)

@@ -66,6 +66,9 @@ class Seed(enum.Enum):
 
     DIRECT = "direct"  # a coarse trapezoidal direct solve; its multipliers give λ
     STRAIGHT_LINE = "straight-line"  # a smooth start-to-goal blend with λ = 0
+    # linear links only: the nonlinear links' optimum (default seed) continued to them in the foreshortening
+    # (madl.ocp.indirect.homotopy)
+    FORESHORTENING = "foreshortening-homotopy"
 
 
 # A solve started from a guess may grow its mesh to at most this many times its start (at least 1000
@@ -103,7 +106,9 @@ class IndirectOptions:
         for a solve started from a ``guess`` also at most ``NODE_GROWTH`` times
         the mesh it starts from (at least 1000).
     seed, seed_intervals
-        Default seeding (coarse direct solve on ``seed_intervals`` trapezoidal intervals).
+        Seeding when no guess is given: a coarse direct solve on ``seed_intervals`` trapezoidal intervals
+        (``Seed.DIRECT``, the default), a straight line, or for linear links the nonlinear links' optimum
+        continued to them in the foreshortening (``Seed.FORESHORTENING``, :mod:`madl.ocp.indirect.homotopy`).
     saturation_widths
         Continuation sequence of the smooth saturation's width s (relative to K1).
     compile
@@ -186,7 +191,7 @@ class BoundaryFunctions:
 def boundary_functions(spec: OcpSpec) -> BoundaryFunctions:
     """The terminal conditions of ``spec`` as CasADi Functions of (y(tf), ν, p) — built once per task."""
     T = spec.terminal
-    key = (id(spec.model), spec.x0.tobytes(), T.x_goal.tobytes(), T.fixed.tobytes(),
+    key = (spec.model.derivation_key, spec.x0.tobytes(), T.x_goal.tobytes(), T.fixed.tobytes(),
            None if T.tip_goal is None else T.tip_goal.tobytes())
     if key in _BC_CACHE:
         return _BC_CACHE[key][1]
@@ -435,6 +440,13 @@ def solve_indirect(
         raise InputError("task.avoidance.method = constraint: hard clearance constraints belong to the direct solver "
                          "(--method direct); the indirect solver avoids obstacles through the potential")
     # continue in eta unless the guess was already solved clear of these obstacles (e.g. a nearby payload)
+    if guess is None and options.seed is Seed.FORESHORTENING:
+        from madl.ocp.indirect.homotopy import solve_by_foreshortening
+
+        traj = solve_by_foreshortening(spec, options, progress)
+        if raise_on_failure and not traj.success:
+            raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)
+        return traj
     solved_around = (guess is not None and guess.clearance is not None and not guess.clearance["collides"]
                      and guess.solver_stats.get("avoidance") == repr(spec.avoidance))
     if spec.potential_active and options.eta_continuation and not solved_around:

@@ -98,7 +98,7 @@ _CACHE: dict = {}  # structure key -> (model kept alive, TpbvpFunctions); the pa
 
 def _structure_key(spec: OcpSpec, bounded: bool, compile: bool) -> tuple:
     w = spec.weights
-    return (id(spec.model), bounded, compile, w.R.tobytes(), w.Wp.tobytes(), w.Wv.tobytes(),
+    return (spec.model.derivation_key, bounded, compile, w.R.tobytes(), w.Wp.tobytes(), w.Wv.tobytes(),
             None if not bounded else (spec.bounds.stall_torque.tobytes(), spec.bounds.slope.tobytes()),
             repr(spec.avoidance) if spec.potential_active else None)
 
