@@ -108,3 +108,13 @@ def test_seed_is_refused_where_no_indirect_solve_uses_it(tmp_path):
     assert res.exit_code == 1 and "this search has none" in res.output
     res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--starts", "2", "--seed", "direct"])
     assert res.exit_code == 1 and "--starts 2 solves the feasible NLP" in res.output
+
+
+def test_damping_homotopy_is_refused_where_it_cannot_apply(tmp_path):
+    cfg = _config(tmp_path)  # a rigid link
+    res = runner.invoke(app, ["payload", cfg, "--damping-homotopy", "1.2e-4"])
+    assert res.exit_code == 1 and "the links have no flexural modes" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--damping-homotopy", "1.2e-4"])
+    assert res.exit_code == 1 and "a route of the touch search with the indirect method" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--damping-homotopy", "nan"])
+    assert res.exit_code == 1 and "must be > 0 s" in res.output

@@ -363,6 +363,10 @@ def payload(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="--starts: an existing Dask scheduler, e.g. tcp://host:8786"),
     compile_: CompileOption = True,
     seed: SeedOption = None,
+    damping_homotopy: Optional[float] = typer.Option(
+        None, "--damping-homotopy", help="touch: reach each payload from the links with this Kelvin–Voigt β [s] "
+        "added (e.g. 1.2e-4), their branch continued in the payload, the added damping then taken to zero; for "
+        "undamped links whose own branch moves too fast with the payload (two modes per link)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
@@ -405,6 +409,7 @@ def payload(
                 study = find_madl(spec, criterion, search=chosen, method=method, m_min=m_min,
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
                                   scan_max=scan_max, compile=compile_, seed=None if seed is None else seed.seed(),
+                                  damping_homotopy=damping_homotopy,
                                   progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:

@@ -65,6 +65,9 @@ class Model:
     foreshortening
         Scale λ of the nonlinear links' foreshortening kernels S_jk in p: 1, the physical model, unless the
         model was made by :meth:`with_foreshortening` (a homotopy to the linear links, which λ = 0 gives).
+    added_kelvin_voigt
+        Kelvin–Voigt bending damping β [s] added to every link's own in p: 0 unless the model was made by
+        :meth:`with_added_damping` (a homotopy from damped links to these).
     """
 
     params: RobotParams
@@ -75,6 +78,7 @@ class Model:
     build_time_s: float = 0.0
     config: RobotConfig | None = None
     foreshortening: float = 1.0
+    added_kelvin_voigt: float = 0.0
     _maps: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ---------------------------------------------------------------- payload
@@ -105,14 +109,14 @@ class Model:
         if pay.shape != (2,):
             raise InputError(f"payload = {np.asarray(payload).tolist()}: must be [m_p (kg), J_p (kg·m²)]")
         m, j = check_payload(pay[0], pay[1])
-        key = ("parameters", m, j, self.foreshortening)
+        key = ("parameters", m, j, self.foreshortening, self.added_kelvin_voigt)
         if key not in self._maps:
             if len([k for k in self._maps if k[0] == "parameters"]) > 512:
                 for k in [k for k in self._maps if k[0] == "parameters"]:
                     del self._maps[k]
             bases = self.params.bases(m, j)
             self._maps[key] = parameter_vector(self.parameter_layout, self.link_model, self.params.links, bases, m, j,
-                                               self.foreshortening)
+                                               self.foreshortening, self.added_kelvin_voigt)
         return self._maps[key].copy()
 
     def with_foreshortening(self, scale: float) -> "Model":
@@ -129,6 +133,19 @@ class Model:
             raise InputError(f"foreshortening = {scale!r}: must be a number in [0, 1] (1: the nonlinear model, "
                              f"0: its links without foreshortening)")
         return replace(self, foreshortening=float(scale))  # shares _maps: p's cache key holds the scale
+
+    def with_added_damping(self, kelvin_voigt: float) -> "Model":
+        """This model with ``kelvin_voigt`` [s] added to every flexible link's Kelvin–Voigt bending damping β.
+
+        The same derivation and compiled functions (C = … + β·K is in p). A homotopy: the damped optimum is
+        continued to this model's as the added β goes to 0 (:mod:`madl.payload.damping`).
+        """
+        if not any(self.params.n_modes):
+            raise InputError(f"added damping = {kelvin_voigt!r} s: the links have no flexural modes "
+                             f"({self.link_model.value} links)")
+        if not (isinstance(kelvin_voigt, (int, float)) and np.isfinite(kelvin_voigt) and kelvin_voigt >= 0.0):
+            raise InputError(f"added damping = {kelvin_voigt!r} s: must be a Kelvin–Voigt β >= 0 s")
+        return replace(self, added_kelvin_voigt=float(kelvin_voigt))
 
     def basis(self, link: int, payload=None) -> ModeBasis:
         """The assumed-mode basis of link ``link`` (0-based) when ``payload`` is carried (configured: None)."""

@@ -113,12 +113,14 @@ def _shape_values(basis: ModeBasis, x: np.ndarray, nonlinear: bool, foreshorteni
 
 
 def parameter_vector(layout: ParameterLayout, link_model: LinkModel, links, bases: tuple[ModeBasis, ...],
-                     payload_mass: float, payload_inertia: float, foreshortening: float = 1.0) -> np.ndarray:
+                     payload_mass: float, payload_inertia: float, foreshortening: float = 1.0,
+                     added_kelvin_voigt: float = 0.0) -> np.ndarray:
     """p for this payload, from each link's basis (``links``: the LinkParams; ``bases`` from RobotParams.bases).
 
     ``foreshortening`` scales the nonlinear links' kernels S_jk wherever they enter (G, m1, g_tip, samples):
     1 is the nonlinear model, 0 its links without foreshortening, whose f is the linear model's
-    (tests/physics/test_foreshortening_limit.py).
+    (tests/physics/test_foreshortening_limit.py). ``added_kelvin_voigt`` [s] adds to every link's Kelvin–Voigt β.
+    Both are homotopies of :class:`madl.model.model.Model` (``with_foreshortening``, ``with_added_damping``).
     """
     nonlinear = link_model is LinkModel.NONLINEAR
     parts = [np.array([payload_mass, payload_inertia], dtype=float)]
@@ -134,7 +136,8 @@ def parameter_vector(layout: ParameterLayout, link_model: LinkModel, links, base
         zeta = np.asarray(link.damping_ratio, dtype=float)
         # modal ratios on the generating problem's modes, and Kelvin–Voigt damping of the bending moment,
         # EI·(κ + β·κ̇): its Rayleigh function ½ β ∫ EI (v̇'')² dx = ½ β δ̇ᵀ K δ̇ makes C proportional to K
-        C = (np.diag(2.0 * zeta * basis.frequencies * np.diag(basis.generating_mass)) + link.kelvin_voigt * K
+        C = (np.diag(2.0 * zeta * basis.frequencies * np.diag(basis.generating_mass))
+             + (link.kelvin_voigt + added_kelvin_voigt) * K
              if n else np.zeros((0, 0)))
         samples = _shape_values(basis, np.linspace(0.0, link.length, SAMPLES_PER_LINK), nonlinear, foreshortening)
         values = {"G": G, "m1": m1, "g_tip": g_tip, "slope": slope, "K": K, "C": C, "samples": samples}

@@ -58,6 +58,7 @@ class SeedRoute(enum.Enum):
     DEFAULT_AFTER_FAILURES = "default_seed_after_failures"  # the default seed, after the warm start and continuation failed
     ARCLENGTH = "arclength"  # pseudo-arclength continuation of the extremal, after natural continuation failed
     OTHER_EXTREMAL = "other_extremal"  # the direct solver from the straight line, then the indirect one from it
+    DAMPING = "damping_homotopy"  # the damped links' branch continued in m, then the added damping taken to zero
     NLP = "nlp"  # the feasible NLP, m_p a variable
     POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload, or the continuation's last one on a refined mesh
 

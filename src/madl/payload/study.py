@@ -134,6 +134,7 @@ def find_madl(
     intervals: int | None = None,
     starts: int = 1,
     seed=None,
+    damping_homotopy: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> PayloadStudy:
     """The maximum allowable dynamic load of ``spec``'s task.
@@ -162,6 +163,10 @@ def find_madl(
     seed
         A :class:`~madl.ocp.indirect.Seed` for the indirect solves that start without a guess (touch, and
         feasible by continuation); None: the solver's default.
+    damping_homotopy
+        Touch, indirect: reach each payload's optimum from the links with this Kelvin–Voigt β [s] added, whose
+        branch is continued in the payload, and take the added damping to zero there
+        (:func:`~madl.payload.damping.damped_touch_evaluator`). None: continue the problem's own branch.
     """
     from madl.ocp.solve import options_for
 
@@ -177,6 +182,9 @@ def find_madl(
         raise InputError(f"seed = {getattr(seed, 'value', seed)}: seeds the indirect solves (touch with the indirect "
                          f"method, or feasible by continuation); this search has none")
     seeded = {} if seed is None else {"seed": seed}
+    if damping_homotopy is not None and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
+        raise InputError(f"damping_homotopy = {damping_homotopy} s: a route of the touch search with the indirect "
+                         f"method (criterion = touch, method = indirect)")
     if criterion is Criterion.FEASIBLE and search is SearchMethod.CONTINUATION:
         if starts != 1:
             raise InputError(f"starts = {starts}: the continuation has one start (the smallest payload); starts are "
@@ -216,7 +224,13 @@ def find_madl(
         result = max_feasible_payload(spec, options_for(Method.DIRECT, compile=compile, intervals=intervals),
                                       m_max=m_max, guess=seed)
         return PayloadStudy(spec, result, seed=seed, seed_note=note)
-    evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded))
+    if damping_homotopy is not None:
+        from madl.payload.damping import damped_touch_evaluator
+
+        evaluate = damped_touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded),
+                                          added_kelvin_voigt=damping_homotopy)
+    else:
+        evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded))
     scanned: list[Attempt] = []
     for m in np.linspace(m_min, scan_max, scan) if scan else ():
         attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)

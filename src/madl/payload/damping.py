@@ -1,0 +1,111 @@
+"""Touch evaluations of lightly damped flexible links, reached through damped ones.
+
+Undamped, with two modes per link, paper case 1's optimum moves so fast with the payload that warm starts
+fail from 1/64 kg away, at 0.5 kg and at 3 kg alike (docs/optimal-control.md, *Speed*), so a search that
+continues it in the payload stalls. With the links' bending damped (Kelvin–Voigt β = 1.2·10⁻⁴ s) the same
+continuation takes steps of 1/4 kg, and at a fixed payload the damped optimum continues to the undamped
+one as β goes to 0 (measured: 4 solves at 3 kg).
+
+So :func:`damped_touch_evaluator` follows the *damped* branch in the payload with the ordinary touch
+evaluator (:func:`madl.payload.search.touch_evaluator`), and at each payload the search asks for it
+descends the added damping to zero (:func:`descend_damping`; geometric steps, the model's own damping at
+the end). The attempt is the solve of the problem as configured at the end of that descent, judged and
+replayed like any other; the damped solves only lead there, and are counted in its solves and time. Its
+route is :attr:`SeedRoute.DAMPING <madl.payload.result.SeedRoute>`; where the damped continuation or the
+descent fails, the attempt fails, and its message says which and where.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+from madl.errors import InputError
+from madl.ocp.result import SolveStatus, Trajectory
+from madl.payload.result import Attempt, SeedRoute
+
+__all__ = ["damped_touch_evaluator", "descend_damping", "FIRST_RATIO", "SMALLEST_RATIO", "NEGLIGIBLE_FRACTION"]
+
+# the descent β → r·β: r = FIRST_RATIO first, squared after each converged step (down to SMALLEST_RATIO), its
+# square root after a failure; it fails once r would exceed STALLED_RATIO. Below NEGLIGIBLE_FRACTION of the start,
+# the next step is to the model's own damping. Measured on case 1, two modes per link, from β = 1.2e-4 s at 3 kg:
+# 3e-5, 1.9e-6, 9.4e-8 and 0 s converged, 4 solves (with r = 0.5 first: 5)
+FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.97, 2e-4
+
+
+def descend_damping(spec, options, damped: Trajectory, added: float):
+    """The optimum of ``spec`` from ``damped``, the optimum of ``spec`` with ``added`` [s] Kelvin–Voigt damping.
+
+    Returns (Trajectory, solves, steps): the solve at the model's own damping, or the failed solve where the
+    descent stalled (its message names the added β it stalled at); ``steps`` lists each β tried and its status.
+    """
+    from madl.ocp.solve import solve
+
+    beta, ratio, last, solves, steps = added, FIRST_RATIO, damped, 0, []
+    while beta > 0.0:
+        nxt = beta * ratio if beta * ratio > NEGLIGIBLE_FRACTION * added else 0.0
+        model = spec.model if nxt == 0.0 else spec.model.with_added_damping(nxt)
+        traj = solve(dataclasses.replace(spec, model=model, _cache={}), options, guess=last, raise_on_failure=False)
+        solves += 1
+        steps.append(f"{nxt:.3g} s {traj.status.value}")
+        if traj.success:
+            beta, last, ratio = nxt, traj, max(ratio * ratio, SMALLEST_RATIO)
+            continue
+        ratio = math.sqrt(ratio)
+        if ratio > STALLED_RATIO:
+            message = (f"the damping homotopy stalled at an added β = {beta:.3g} s (added: {', '.join(steps)}): "
+                       f"{traj.message}")
+            return dataclasses.replace(traj, status=SolveStatus.NOT_CONVERGED, message=message), solves, steps
+    return last, solves, steps
+
+
+def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.2e-4, **evaluator_options):
+    """m_p -> Attempt of ``spec``'s touch criterion, each reached from its links damped by ``added_kelvin_voigt``.
+
+    ``spec`` is the problem as configured (e.g. the paper's undamped links); ``options`` (indirect) and
+    ``evaluator_options`` go to the damped problem's :func:`~madl.payload.search.touch_evaluator`. See the
+    module docstring.
+    """
+    from madl.ocp.method import Method
+    from madl.ocp.solve import method_of
+    from madl.payload.search import touch_evaluator
+
+    if options is not None and method_of(options) is not Method.INDIRECT:
+        raise InputError("damping homotopy: follows the damped branch with the indirect solver; use method = indirect")
+    if not (isinstance(added_kelvin_voigt, (int, float)) and math.isfinite(added_kelvin_voigt)
+            and added_kelvin_voigt > 0):
+        raise InputError(f"damping homotopy: added Kelvin–Voigt β = {added_kelvin_voigt!r} s: must be > 0 s "
+                         f"(e.g. 1.2e-4)")
+    base = spec.with_bounds(False)
+    damped_spec = dataclasses.replace(base, model=spec.model.with_added_damping(added_kelvin_voigt), _cache={})
+    damped = touch_evaluator(damped_spec, options, **evaluator_options)
+    from madl.ocp.indirect import IndirectOptions
+
+    descent_options = options or IndirectOptions()
+    reached: list[Attempt] = []  # converged attempts of the damped problem
+
+    def evaluate(m: float, near: Attempt | None) -> Attempt:
+        started = time.perf_counter()
+        near_damped = min(reached, key=lambda a: abs(a.payload_kg - m), default=None)
+        lead = damped(m, near_damped)
+        spent = lead.solve_time_s
+        if not lead.converged:
+            failed = dataclasses.replace(lead.trajectory, message=(
+                f"the damped problem (added β = {added_kelvin_voigt:g} s) that leads to this payload failed "
+                f"({lead.route.value}, {lead.n_solves} solves): {lead.trajectory.message}"))
+            return Attempt.of(m, failed, SeedRoute.DAMPING, n_solves=lead.n_solves, solve_time_s=spent,
+                              continued_from_kg=None if near_damped is None else near_damped.payload_kg,
+                              branch_end=lead.branch_end, model=spec.model)
+        reached.append(lead)
+        traj, solves, steps = descend_damping(base.with_payload(m), descent_options, lead.trajectory,
+                                              added_kelvin_voigt)
+        if traj.success:
+            traj = dataclasses.replace(traj, message=(
+                f"{traj.message}; reached by the damping homotopy from added β = {added_kelvin_voigt:g} s "
+                f"({lead.route.value} on the damped branch, {lead.n_solves} solves; then added {', '.join(steps)})"))
+        return Attempt.of(m, traj, SeedRoute.DAMPING, n_solves=lead.n_solves + solves,
+                          solve_time_s=time.perf_counter() - started,
+                          continued_from_kg=None if near_damped is None else near_damped.payload_kg, model=spec.model)
+
+    return evaluate
