@@ -18,7 +18,7 @@ from madl.model.model import build_model
 from madl.ocp.indirect import IndirectOptions
 from madl.ocp.problem import build_spec
 from madl.ocp.solve import solve
-from madl.payload.damping import damped_touch_evaluator, descend_damping
+from madl.payload.damping import damped_touch_evaluator, damping_twin, descend_damping
 from madl.payload.result import SeedRoute
 from madl.payload.search import touch_evaluator
 from tests.conftest import paper_dict
@@ -34,17 +34,34 @@ def _spec(kelvin_voigt: float = 0.0, payload: float = 0.5):
 
 
 def test_added_damping_is_the_configured_kelvin_voigt_damping():
-    """p of the undamped model with β added equals p of the model configured with β (built on its own)."""
+    """The undamped robot derived with its damping terms and β added in p has the f of the robot configured with β
+    (derived on its own); with nothing added, the f of the undamped one."""
     undamped, damped = _spec(0.0), _spec(BETA)
+    twin = damping_twin(undamped.model)
+    assert twin is not undamped.model and damping_twin(damped.model) is damped.model
+    lay = twin.layout
+    rng = np.random.default_rng(11)
     for m in (0.5, 4.0):
         pay = undamped.model.payload_vector(m)
-        added = undamped.model.with_added_damping(BETA)
-        assert added.derivation_key == undamped.model.derivation_key
-        # the same numbers, β·K added to C in either order: equal to rounding
-        np.testing.assert_allclose(added.parameters(pay), damped.model.parameters(pay), rtol=1e-13, atol=1e-12)
-        assert not np.allclose(undamped.model.parameters(pay), damped.model.parameters(pay))
+        added = twin.with_added_damping(BETA)
+        assert added.derivation_key == twin.derivation_key  # the same functions
+        for _ in range(3):
+            x = np.r_[rng.uniform(-1, 1, lay.nq), rng.standard_normal(lay.nv)]
+            x[lay.q_flex] *= 0.05
+            u = rng.uniform(-20, 20, lay.nu)
+            f_damped = np.asarray(damped.model.functions.f(x, u, damped.model.parameters(pay))).ravel()
+            f_added = np.asarray(added.functions.f(x, u, added.parameters(pay))).ravel()
+            f_own = np.asarray(undamped.model.functions.f(x, u, undamped.model.parameters(pay))).ravel()
+            f_zero = np.asarray(twin.functions.f(x, u, twin.parameters(pay))).ravel()
+            scale = np.max(np.abs(f_damped))
+            # two derivations of the same equations: equal to rounding
+            np.testing.assert_allclose(f_added, f_damped, rtol=0, atol=1e-11 * scale)
+            np.testing.assert_allclose(f_zero, f_own, rtol=0, atol=1e-11 * scale)
+            assert np.max(np.abs(f_damped - f_own)) > 1e-6 * scale  # the damping matters at these states
     with pytest.raises(InputError, match="added damping = -1e-05 s: must be a Kelvin–Voigt β >= 0 s"):
-        undamped.model.with_added_damping(-1e-5)
+        twin.with_added_damping(-1e-5)
+    with pytest.raises(InputError, match="derived without damping terms for its undamped links"):
+        undamped.model.with_added_damping(BETA)
     rigid = build_model(parse_config(paper_dict(1)), link_model=LinkModel.RIGID)
     with pytest.raises(InputError, match="the links have no flexural modes"):
         rigid.with_added_damping(BETA)
@@ -76,6 +93,8 @@ def test_the_damped_route_evaluates_the_same_touch_attempts():
         assert b.max_torque_ratio == pytest.approx(a.max_torque_ratio, rel=1e-5)
         assert "damping homotopy" in b.trajectory.message
     assert b1.n_solves > 1 and b1.continued_from_kg == 0.5
+    # and the descent started from a damped optimum: its first step (a quarter of β) is not the last
+    assert "0 s success" in b0.trajectory.message and "3e-05 s success" in b0.trajectory.message
 
 
 def test_damping_homotopy_errors():
@@ -86,3 +105,20 @@ def test_damping_homotopy_errors():
         damped_touch_evaluator(spec, IndirectOptions(), added_kelvin_voigt=0)
     with pytest.raises(InputError, match="use method = indirect"):
         damped_touch_evaluator(spec, DirectOptions())
+
+
+@pytest.mark.slow
+def test_the_damping_homotopy_s_touch_madl_is_the_problem_s_own():
+    """Case 1, one mode per link, undamped: 6.591 kg (joint 2) by the plain search (docs/case-studies.md); the
+    search through the damped branch must find the same payload, bound by the same motor."""
+    from madl.payload.result import Criterion
+    from madl.payload.study import find_madl
+
+    spec = _spec(0.0)
+    own = find_madl(spec, Criterion.TOUCH)
+    routed = find_madl(spec, Criterion.TOUCH, damping_homotopy=BETA)
+    assert own.result.status.value == routed.result.status.value == "bound"
+    # both bisections stop within e = 0.1 kg of the same boundary; the attempts near it agree to the solves'
+    # accuracy, so the reported payloads differ by less than e
+    assert abs(routed.result.payload_max_kg - own.result.payload_max_kg) < 0.1
+    assert routed.result.trajectory.binding_actuator == own.result.trajectory.binding_actuator == "tau_2"

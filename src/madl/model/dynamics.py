@@ -126,14 +126,16 @@ class Lagrangian:
     V
         Potential energy (strain + gravity).
     damping
-        (flexible coordinates of a link, its damping matrix C) for each damped link: Q_d = −C·δ̇.
+        (flexible coordinates of a link, its damping matrix C) for each damped link: Q_d = −C·δ̇ (for every
+        flexible link with ``damping_terms``: C is read from p, so a model variant can change it).
     A, B, S
         Constraint matrix, its null space, the input matrix (constant).
     base, links
         The kinematics the terms were built from.
     """
 
-    def __init__(self, params: RobotParams, layout: StateLayout, p_layout: ParameterLayout):
+    def __init__(self, params: RobotParams, layout: StateLayout, p_layout: ParameterLayout,
+                 damping_terms: bool = False):
         self.params, self.layout, self.p_layout = params, layout, p_layout
         nq, nv, nu = layout.nq, layout.nv, layout.nu
         self.x = ca.SX.sym("x", layout.nx)
@@ -166,7 +168,7 @@ class Lagrangian:
         for lk, link, block in zip(self.links, params.links, self.blocks):
             if link.n_modes:
                 V += 0.5 * ca.mtimes([lk.delta.T, block.K, lk.delta])
-                if link.damped:
+                if link.damped or damping_terms:
                     damping.append((layout.q_link_flex(lk.index), block.C))
         if params.gravity > 0.0:
             for lk, link, block in zip(self.links, params.links, self.blocks):
@@ -229,9 +231,11 @@ class Lagrangian:
         return T
 
 
-def derive_model(params: RobotParams, layout: StateLayout, p_layout: ParameterLayout) -> tuple[ModelFunctions, Lagrangian]:
-    """Derive T, V and the reduced dynamics once and wrap them as CasADi Functions."""
-    lag = Lagrangian(params, layout, p_layout)
+def derive_model(params: RobotParams, layout: StateLayout, p_layout: ParameterLayout,
+                 damping_terms: bool = False) -> tuple[ModelFunctions, Lagrangian]:
+    """Derive T, V and the reduced dynamics once and wrap them as CasADi Functions (``damping_terms``: see
+    :class:`Lagrangian`)."""
+    lag = Lagrangian(params, layout, p_layout, damping_terms)
     x, q, p = lag.x, lag.q, lag.p
     nv, nu = layout.nv, layout.nu
     u = ca.SX.sym("u", nu)

@@ -137,14 +137,18 @@ class Model:
     def with_added_damping(self, kelvin_voigt: float) -> "Model":
         """This model with ``kelvin_voigt`` [s] added to every flexible link's Kelvin–Voigt bending damping β.
 
-        The same derivation and compiled functions (C = … + β·K is in p). A homotopy: the damped optimum is
-        continued to this model's as the added β goes to 0 (:mod:`madl.payload.damping`).
+        The same derivation and compiled functions (C = … + β·K is in p), which must carry the damping terms
+        of every flexible link (damped links, or ``build_model(..., damping_terms=True)``). A homotopy: the
+        damped optimum is continued to this model's as the added β goes to 0 (:mod:`madl.payload.damping`).
         """
         if not any(self.params.n_modes):
             raise InputError(f"added damping = {kelvin_voigt!r} s: the links have no flexural modes "
                              f"({self.link_model.value} links)")
         if not (isinstance(kelvin_voigt, (int, float)) and np.isfinite(kelvin_voigt) and kelvin_voigt >= 0.0):
             raise InputError(f"added damping = {kelvin_voigt!r} s: must be a Kelvin–Voigt β >= 0 s")
+        if len(self.lagrangian.damping) < sum(1 for n in self.params.n_modes if n):
+            raise InputError(f"added damping = {kelvin_voigt!r} s: this model was derived without damping terms for "
+                             f"its undamped links; build it with build_model(..., damping_terms=True)")
         return replace(self, added_kelvin_voigt=float(kelvin_voigt))
 
     def basis(self, link: int, payload=None) -> ModeBasis:
@@ -303,7 +307,8 @@ class Model:
         return self._eval(self.functions.tip, [("q", q, self.layout.nq)], payload)[0]
 
 
-def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None = None) -> Model:
+def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None = None, *,
+                damping_terms: bool = False) -> Model:
     """Derive the model of a robot.
 
     Parameters
@@ -312,6 +317,10 @@ def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None 
         A validated :class:`RobotConfig` (or already-built :class:`RobotParams`).
     link_model
         Overrides the config's link model.
+    damping_terms
+        Derive the damping forces −C·δ̇ of every flexible link, undamped ones too (C = 0 in p), so that
+        :meth:`Model.with_added_damping` can damp them. Off by default: undamped links' equations then carry
+        no damping terms at all.
 
     Returns
     -------
@@ -324,6 +333,6 @@ def build_model(config: RobotConfig | RobotParams, link_model: LinkModel | None 
         params, cfg = build_params(config, link_model), config
     layout = StateLayout(fixed_base=params.base.fixed, n_links=params.n_links, n_modes=params.n_modes)
     p_layout = ParameterLayout(n_modes=params.n_modes, nonlinear=params.link_model is LinkModel.NONLINEAR)
-    functions, lagrangian = derive_model(params, layout, p_layout)
+    functions, lagrangian = derive_model(params, layout, p_layout, damping_terms)
     return Model(params=params, layout=layout, parameter_layout=p_layout, functions=functions, lagrangian=lagrangian,
                  build_time_s=time.perf_counter() - start, config=cfg)

@@ -25,7 +25,7 @@ from madl.errors import InputError
 from madl.ocp.result import SolveStatus, Trajectory
 from madl.payload.result import Attempt, SeedRoute
 
-__all__ = ["damped_touch_evaluator", "descend_damping", "FIRST_RATIO", "SMALLEST_RATIO", "NEGLIGIBLE_FRACTION"]
+__all__ = ["damped_touch_evaluator", "descend_damping", "damping_twin", "FIRST_RATIO", "SMALLEST_RATIO", "NEGLIGIBLE_FRACTION"]
 
 # the descent β → r·β: r = FIRST_RATIO first, squared after each converged step (down to SMALLEST_RATIO), its
 # square root after a failure; it fails once r would exceed STALLED_RATIO. Below NEGLIGIBLE_FRACTION of the start,
@@ -34,18 +34,37 @@ __all__ = ["damped_touch_evaluator", "descend_damping", "FIRST_RATIO", "SMALLEST
 FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.97, 2e-4
 
 
+_TWINS: dict = {}  # derivation key of a model -> (that model, the same robot derived with every damping term)
+
+
+def damping_twin(model):
+    """``model``'s robot derived with the damping terms of every flexible link (``build_model(...,
+    damping_terms=True)``), which :meth:`~madl.model.model.Model.with_added_damping` needs; ``model`` itself when
+    it has them. Built once per model."""
+    from madl.model.model import build_model
+
+    if len(model.lagrangian.damping) == sum(1 for n in model.params.n_modes if n):
+        return model
+    key = model.derivation_key
+    if key not in _TWINS:
+        _TWINS[key] = (model, build_model(model.params, damping_terms=True))
+    return _TWINS[key][1]
+
+
 def descend_damping(spec, options, damped: Trajectory, added: float):
     """The optimum of ``spec`` from ``damped``, the optimum of ``spec`` with ``added`` [s] Kelvin–Voigt damping.
 
-    Returns (Trajectory, solves, steps): the solve at the model's own damping, or the failed solve where the
-    descent stalled (its message names the added β it stalled at); ``steps`` lists each β tried and its status.
+    The steps in between solve :func:`damping_twin` of ``spec.model`` with the added β; the last one solves
+    ``spec`` itself. Returns (Trajectory, solves, steps): that solve, or the failed one where the descent stalled
+    (its message names the added β it stalled at); ``steps`` lists each β tried and its status.
     """
     from madl.ocp.solve import solve
 
+    twin = damping_twin(spec.model)
     beta, ratio, last, solves, steps = added, FIRST_RATIO, damped, 0, []
     while beta > 0.0:
         nxt = beta * ratio if beta * ratio > NEGLIGIBLE_FRACTION * added else 0.0
-        model = spec.model if nxt == 0.0 else spec.model.with_added_damping(nxt)
+        model = spec.model if nxt == 0.0 else twin.with_added_damping(nxt)
         traj = solve(dataclasses.replace(spec, model=model, _cache={}), options, guess=last, raise_on_failure=False)
         solves += 1
         steps.append(f"{nxt:.3g} s {traj.status.value}")
@@ -78,7 +97,11 @@ def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.
         raise InputError(f"damping homotopy: added Kelvin–Voigt β = {added_kelvin_voigt!r} s: must be > 0 s "
                          f"(e.g. 1.2e-4)")
     base = spec.with_bounds(False)
-    damped_spec = dataclasses.replace(base, model=spec.model.with_added_damping(added_kelvin_voigt), _cache={})
+    if not any(spec.model.params.n_modes):
+        raise InputError(f"damping homotopy: added Kelvin–Voigt β = {added_kelvin_voigt:g} s: the links have no "
+                         f"flexural modes ({spec.model.link_model.value} links)")
+    damped_model = damping_twin(spec.model).with_added_damping(added_kelvin_voigt)
+    damped_spec = dataclasses.replace(base, model=damped_model, _cache={})
     damped = touch_evaluator(damped_spec, options, **evaluator_options)
     from madl.ocp.indirect import IndirectOptions
 
