@@ -77,7 +77,8 @@ def test_costates_of_the_double_integrator():
     np.testing.assert_allclose(direct.lam[1], -J * tau(direct.t), atol=0.05 * J * tau(0.0))
 
 
-@pytest.mark.parametrize("seed", list(Seed))
+# (Seed.FORESHORTENING starts linear flexible links from the nonlinear ones: tests/ocp/test_foreshortening_seed.py)
+@pytest.mark.parametrize("seed", [Seed.DIRECT, Seed.STRAIGHT_LINE])
 def test_both_seeds_reach_the_optimum(seed):
     spec = link_spec(theta=1.0, tf=1.0)
     cost, _ = closed_form(1.0, 1.0, 0.0)
