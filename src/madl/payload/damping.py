@@ -109,6 +109,8 @@ def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.
     reached: list[Attempt] = []  # converged attempts of the damped problem
 
     def evaluate(m: float, near: Attempt | None) -> Attempt:
+        # ``near`` (the search's nearest undamped attempt) is not a start: its basin is too narrow. The damped
+        # branch starts from the nearest damped solution instead.
         started = time.perf_counter()
         near_damped = min(reached, key=lambda a: abs(a.payload_kg - m), default=None)
         lead = damped(m, near_damped)
