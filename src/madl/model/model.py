@@ -88,9 +88,24 @@ class Model:
 
     @property
     def derivation_key(self) -> int:
-        """Identity of the symbolic derivation, shared by this model's :meth:`with_foreshortening` variants: the
-        key of everything built from it (TPBVP functions, transcriptions), which take the rest through p."""
+        """Identity of the symbolic derivation, shared by this model's :meth:`with_foreshortening` and
+        :meth:`with_added_damping` variants: the key of everything built from it (TPBVP and boundary functions),
+        which take the rest through p."""
         return id(self.lagrangian)
+
+    @property
+    def has_damping_terms(self) -> bool:
+        """Whether the equations carry −C·δ̇ for every flexible link (so that C in p acts on each)."""
+        return len(self.lagrangian.damping) == sum(1 for n in self.params.n_modes if n)
+
+    def rederived(self, *, link_model: LinkModel | None = None, damping_terms: bool = False) -> "Model":
+        """The same robot (modes, basis, every number) derived again with another link model and/or the damping
+        terms of every flexible link (:func:`build_model`); built once per model and kept in its cache."""
+        chosen = self.link_model if link_model is None else link_model
+        key = ("rederived", chosen, bool(damping_terms))
+        if key not in self._maps:
+            self._maps[key] = build_model(replace(self.params, link_model=chosen), damping_terms=damping_terms)
+        return self._maps[key]
 
     @property
     def default_payload(self) -> np.ndarray:
@@ -146,7 +161,7 @@ class Model:
                              f"({self.link_model.value} links)")
         if not (isinstance(kelvin_voigt, (int, float)) and np.isfinite(kelvin_voigt) and kelvin_voigt >= 0.0):
             raise InputError(f"added damping = {kelvin_voigt!r} s: must be a Kelvin–Voigt β >= 0 s")
-        if len(self.lagrangian.damping) < sum(1 for n in self.params.n_modes if n):
+        if not self.has_damping_terms:
             raise InputError(f"added damping = {kelvin_voigt!r} s: this model was derived without damping terms for "
                              f"its undamped links; build it with build_model(..., damping_terms=True)")
         return replace(self, added_kelvin_voigt=float(kelvin_voigt))

@@ -34,21 +34,11 @@ __all__ = ["damped_touch_evaluator", "descend_damping", "damping_twin", "FIRST_R
 FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.97, 2e-4
 
 
-_TWINS: dict = {}  # derivation key of a model -> (that model, the same robot derived with every damping term)
-
-
 def damping_twin(model):
-    """``model``'s robot derived with the damping terms of every flexible link (``build_model(...,
-    damping_terms=True)``), which :meth:`~madl.model.model.Model.with_added_damping` needs; ``model`` itself when
-    it has them. Built once per model."""
-    from madl.model.model import build_model
-
-    if len(model.lagrangian.damping) == sum(1 for n in model.params.n_modes if n):
-        return model
-    key = model.derivation_key
-    if key not in _TWINS:
-        _TWINS[key] = (model, build_model(model.params, damping_terms=True))
-    return _TWINS[key][1]
+    """``model`` itself when its equations carry the damping terms of every flexible link, else the same robot
+    derived with them (:meth:`~madl.model.model.Model.rederived`), which
+    :meth:`~madl.model.model.Model.with_added_damping` needs."""
+    return model if model.has_damping_terms else model.rederived(damping_terms=True)
 
 
 def descend_damping(spec, options, damped: Trajectory, added: float):
@@ -86,6 +76,7 @@ def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.
     ``evaluator_options`` go to the damped problem's :func:`~madl.payload.search.touch_evaluator`. See the
     module docstring.
     """
+    from madl.ocp.indirect import IndirectOptions
     from madl.ocp.method import Method
     from madl.ocp.solve import method_of
     from madl.payload.search import touch_evaluator
@@ -97,14 +88,8 @@ def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.
         raise InputError(f"damping homotopy: added Kelvin–Voigt β = {added_kelvin_voigt!r} s: must be > 0 s "
                          f"(e.g. 1.2e-4)")
     base = spec.with_bounds(False)
-    if not any(spec.model.params.n_modes):
-        raise InputError(f"damping homotopy: added Kelvin–Voigt β = {added_kelvin_voigt:g} s: the links have no "
-                         f"flexural modes ({spec.model.link_model.value} links)")
-    damped_model = damping_twin(spec.model).with_added_damping(added_kelvin_voigt)
-    damped_spec = dataclasses.replace(base, model=damped_model, _cache={})
-    damped = touch_evaluator(damped_spec, options, **evaluator_options)
-    from madl.ocp.indirect import IndirectOptions
-
+    damped_model = damping_twin(spec.model).with_added_damping(added_kelvin_voigt)  # refuses links without modes
+    damped = touch_evaluator(dataclasses.replace(base, model=damped_model, _cache={}), options, **evaluator_options)
     descent_options = options or IndirectOptions()
     reached: list[Attempt] = []  # converged attempts of the damped problem
 

@@ -30,19 +30,6 @@ __all__ = ["solve_by_foreshortening", "FIRST_STEP", "MIN_STEP"]
 # the basin narrows towards λ = 0 (0.125 -> 0 failed, 0.0625 -> 0.031 -> 0 converged)
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.25, 0.5, 1.0 / 64
 
-_TWINS: dict = {}  # derivation key of a linear model -> (that model, its nonlinear twin)
-
-
-def nonlinear_twin(model):
-    """The nonlinear-links model of the same robot (same modes and basis) as the linear ``model``; built once."""
-    from madl.model.model import build_model
-
-    key = model.derivation_key
-    if key not in _TWINS:
-        _TWINS[key] = (model, build_model(dataclasses.replace(model.params, link_model=LinkModel.NONLINEAR)))
-    return _TWINS[key][1]
-
-
 def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], None] | None = None) -> Trajectory:
     """Solve the linear-links ``spec`` from the nonlinear links' optimum continued to λ = 0 (see the module).
 
@@ -58,7 +45,7 @@ def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], No
                          f"links; this problem's links are {spec.model.link_model.value} (use seed = direct)")
     say = progress or (lambda text: None)
     step_options = dataclasses.replace(options, seed=Seed.DIRECT, payload_slope=False)
-    twin = nonlinear_twin(spec.model)
+    twin = spec.model.rederived(link_model=LinkModel.NONLINEAR)
     steps: list[str] = []
     spent, iterations = 0.0, 0
 

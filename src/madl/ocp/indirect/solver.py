@@ -439,7 +439,6 @@ def solve_indirect(
     if spec.avoidance is not None and not spec.potential_active:
         raise InputError("task.avoidance.method = constraint: hard clearance constraints belong to the direct solver "
                          "(--method direct); the indirect solver avoids obstacles through the potential")
-    # continue in eta unless the guess was already solved clear of these obstacles (e.g. a nearby payload)
     if guess is None and options.seed is Seed.FORESHORTENING:
         from madl.ocp.indirect.homotopy import solve_by_foreshortening
 
@@ -447,6 +446,7 @@ def solve_indirect(
         if raise_on_failure and not traj.success:
             raise ConvergenceError(f"indirect solve failed: {traj.message}", traj)
         return traj
+    # continue in eta unless the guess was already solved clear of these obstacles (e.g. a nearby payload)
     solved_around = (guess is not None and guess.clearance is not None and not guess.clearance["collides"]
                      and guess.solver_stats.get("avoidance") == repr(spec.avoidance))
     if spec.potential_active and options.eta_continuation and not solved_around:
