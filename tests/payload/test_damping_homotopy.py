@@ -103,6 +103,10 @@ def test_damping_homotopy_errors():
     spec = _spec(0.0)
     with pytest.raises(InputError, match="added Kelvin–Voigt β = 0 s: must be > 0 s"):
         damped_touch_evaluator(spec, IndirectOptions(), added_kelvin_voigt=0)
+    with pytest.raises(InputError, match="added Kelvin–Voigt β = True s: must be > 0 s"):
+        damped_touch_evaluator(spec, IndirectOptions(), added_kelvin_voigt=True)
+    with pytest.raises(InputError, match="IndirectOptions.seed = 'homotopy': must be a Seed"):
+        IndirectOptions(seed="homotopy")
     with pytest.raises(InputError, match="use method = indirect"):
         damped_touch_evaluator(spec, DirectOptions())
 

@@ -144,7 +144,7 @@ class Model:
         if self.link_model is not LinkModel.NONLINEAR:
             raise InputError(f"foreshortening = {scale!r}: only the nonlinear links have foreshortening; this model's "
                              f"links are {self.link_model.value}")
-        if not (isinstance(scale, (int, float)) and np.isfinite(scale) and 0.0 <= scale <= 1.0):
+        if not (isinstance(scale, (int, float)) and not isinstance(scale, bool) and np.isfinite(scale) and 0.0 <= scale <= 1.0):
             raise InputError(f"foreshortening = {scale!r}: must be a number in [0, 1] (1: the nonlinear model, "
                              f"0: its links without foreshortening)")
         return replace(self, foreshortening=float(scale))  # shares _maps: p's cache key holds the scale
@@ -159,7 +159,7 @@ class Model:
         if not any(self.params.n_modes):
             raise InputError(f"added damping = {kelvin_voigt!r} s: the links have no flexural modes "
                              f"({self.link_model.value} links)")
-        if not (isinstance(kelvin_voigt, (int, float)) and np.isfinite(kelvin_voigt) and kelvin_voigt >= 0.0):
+        if not (isinstance(kelvin_voigt, (int, float)) and not isinstance(kelvin_voigt, bool) and np.isfinite(kelvin_voigt) and kelvin_voigt >= 0.0):
             raise InputError(f"added damping = {kelvin_voigt!r} s: must be a Kelvin–Voigt β >= 0 s")
         if not self.has_damping_terms:
             raise InputError(f"added damping = {kelvin_voigt!r} s: this model was derived without damping terms for "

@@ -83,8 +83,8 @@ def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.
 
     if options is not None and method_of(options) is not Method.INDIRECT:
         raise InputError("damping homotopy: follows the damped branch with the indirect solver; use method = indirect")
-    if not (isinstance(added_kelvin_voigt, (int, float)) and math.isfinite(added_kelvin_voigt)
-            and added_kelvin_voigt > 0):
+    if not (isinstance(added_kelvin_voigt, (int, float)) and not isinstance(added_kelvin_voigt, bool)
+            and math.isfinite(added_kelvin_voigt) and added_kelvin_voigt > 0):
         raise InputError(f"damping homotopy: added Kelvin–Voigt β = {added_kelvin_voigt!r} s: must be > 0 s "
                          f"(e.g. 1.2e-4)")
     base = spec.with_bounds(False)

@@ -164,6 +164,8 @@ class IndirectOptions:
         )
         if not isinstance(self.engine, Engine):
             raise InputError(f"IndirectOptions.engine = {self.engine!r}: must be an Engine ({', '.join(e.value for e in Engine)})")
+        if not isinstance(self.seed, Seed):
+            raise InputError(f"IndirectOptions.seed = {self.seed!r}: must be a Seed ({', '.join(e.value for e in Seed)})")
         for name in ("bounded_always", "saturated_fallback", "payload_slope"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"IndirectOptions.{name} = {getattr(self, name)!r}: must be True or False")
