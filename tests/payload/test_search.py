@@ -153,6 +153,30 @@ def test_a_search_stopped_by_a_failed_solve_says_so(affine_case):
     assert "only a lower bound" in res.message
 
 
+def test_a_failed_solve_whose_damped_extremal_turns_back_in_the_damping_says_where(affine_case):
+    """The damping route's failed attempt carries where its damped extremal turned back in β (the trajectory's
+    solver_stats, tests/payload/test_damping_fold.py); the result's message and the attempt's summary give it."""
+    import types
+
+    evaluate, exact = affine_case
+    end = {"kind": "fold", "added_kelvin_voigt_s": 1.71e-5, "from_added_kelvin_voigt_s": 1.78e-5, "sigma_min": 1e-9,
+           "sigma_min_start": 1e-7, "steps": 12, "time_s": 80.0}
+    failed = types.SimpleNamespace(solver_stats={"damping_branch_end": end})
+
+    def folding(m, near):
+        if m > exact / 2:
+            return Attempt(payload_kg=m, status=SolveStatus.NOT_CONVERGED, route=SeedRoute.DAMPING,
+                           max_torque_ratio=float("inf"), trajectory=failed)
+        return evaluate(m, near)
+
+    res = search_bisection(folding, m_min=0.5, step=1.0, e=E)
+    assert res.status is PayloadStatus.FAILED_SOLVE
+    assert "the damped extremal leading there turns back at an added β = 1.71e-05 s" in res.message
+    stop = min((a for a in res.attempts if not a.converged), key=lambda a: a.payload_kg)
+    assert stop.summary()["damping_branch_end"]["added_kelvin_voigt_s"] == 1.71e-5
+    assert all(a.summary()["damping_branch_end"] is None for a in res.attempts if a.converged)
+
+
 def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
     """With a speed-independent bound (K2 = 0) a rest-to-rest swing of Θ in T can move at most
     the inertia J = K1·T²/(4Θ): full torque for half the time, then full braking (the time-optimal

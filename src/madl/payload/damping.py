@@ -32,6 +32,10 @@ __all__ = ["damped_touch_evaluator", "descend_damping", "damping_twin", "FIRST_R
 # the next step is to the model's own damping. Measured on case 1, two modes per link, from β = 1.2e-4 s at 3 kg:
 # 3e-5, 1.9e-6, 9.4e-8 and 0 s converged, 4 solves (with r = 0.5 first: 5)
 FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.97, 2e-4
+# where those steps stall, pseudo-arclength in μ = 1 − β/β_stalled takes over (:func:`_follow_to_zero`), its first
+# step this. Measured at 1.0 kg (two modes per link, from 1.78e-5 s): the damped extremal turns back at 1.71e-5 s,
+# μ = 0.04 away
+FIRST_ARCLENGTH_STEP = 0.05
 
 
 def damping_twin(model):
@@ -63,10 +67,51 @@ def descend_damping(spec, options, damped: Trajectory, added: float):
             continue
         ratio = math.sqrt(ratio)
         if ratio > STALLED_RATIO:
-            message = (f"the damping homotopy stalled at an added β = {beta:.3g} s (added: {', '.join(steps)}): "
-                       f"{traj.message}")
-            return dataclasses.replace(traj, status=SolveStatus.NOT_CONVERGED, message=message), solves, steps
+            return _follow_to_zero(spec, options, twin, last, beta, traj, solves, steps)
     return last, solves, steps
+
+
+def _follow_to_zero(spec, options, twin, last: Trajectory, beta: float, failed: Trajectory, solves: int, steps: list):
+    """Where the geometric steps stall at ``beta``: pseudo-arclength from ``last`` (the optimum with ``beta`` added)
+    along the added damping, through a steep stretch to 0 (then the solve of ``spec`` itself from there), or to the
+    fold where the damped extremal turns back (a failure, located: its β and the Newton matrix's σ_min)."""
+    from madl.ocp.indirect.branch import BranchEndKind, HomotopyBranch, follow_branch
+    from madl.ocp.solve import solve
+
+    def at(mu: float) -> str:
+        return f"an added β = {beta * (1.0 - mu):.3g} s"
+
+    started = time.perf_counter()
+    payload = spec.payload
+    twin_spec = dataclasses.replace(spec, model=twin.with_added_damping(beta), _cache={})
+    try:
+        branch = HomotopyBranch(twin_spec, options, last, twin.with_added_damping(beta).parameters(payload),
+                                twin.parameters(payload), describe=at, parameter="β", beyond="with less damping")
+    except RuntimeError as exc:
+        point, end, why = None, None, f"pseudo-arclength does not start ({exc})"
+    else:
+        point, end, branch = follow_branch(branch, 1.0, first_step=FIRST_ARCLENGTH_STEP, started=started)
+        why = "" if end is None else end.message
+    solves += 1
+    spent = time.perf_counter() - started
+    stats = {} if end is None else {"damping_branch_end": {
+        "kind": end.kind.value, "added_kelvin_voigt_s": beta * (1.0 - end.payload_kg), "from_added_kelvin_voigt_s": beta,
+        "sigma_min": end.sigma_min, "sigma_min_start": end.sigma_min_start, "steps": end.steps, "time_s": end.time_s}}
+    if point is None:
+        kind = "the damped extremal turns back" if end is not None and end.kind is BranchEndKind.FOLD else "it stalls"
+        steps.append(f"pseudo-arclength from {beta:.3g} s: {kind} ({spent:.0f} s)")
+        message = (f"the damping homotopy stalled at an added β = {beta:.3g} s (added: {', '.join(steps)}); "
+                   f"pseudo-arclength in β from there: {why}. The last geometric step: {failed.message}")
+        return dataclasses.replace(failed, status=SolveStatus.NOT_CONVERGED, message=message,
+                                   solver_stats={**failed.solver_stats, **stats}), solves, steps
+    steps.append(f"pseudo-arclength from {beta:.3g} s to 0 s ({len(branch.points)} points, {spent:.0f} s)")
+    traj = solve(spec, options, guess=branch.guess_at(point, like=last), raise_on_failure=False)
+    solves += 1
+    steps.append(f"0 s {traj.status.value}")
+    if not traj.success:
+        message = f"the damping homotopy reached 0 s by pseudo-arclength, but its solve failed (added: {', '.join(steps)}): {traj.message}"
+        return dataclasses.replace(traj, status=SolveStatus.NOT_CONVERGED, message=message), solves, steps
+    return traj, solves, steps
 
 
 def damped_touch_evaluator(spec, options=None, *, added_kelvin_voigt: float = 1.2e-4, **evaluator_options):

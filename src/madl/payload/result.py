@@ -107,6 +107,14 @@ class Attempt:
     def allowed(self) -> bool:
         return self.converged and self.max_torque_ratio <= 1.0 + RATIO_TOLERANCE
 
+    @property
+    def damping_branch_end(self) -> dict | None:
+        """Route ``damping_homotopy``: where the damped extremal leading to this payload ended in the added damping
+        before reaching the links as configured (kind ``fold`` or ``stalled``, its added β [s], σ_min there and at
+        the start of that continuation; :func:`madl.payload.damping.descend_damping`), else None."""
+        stats = {} if self.trajectory is None else self.trajectory.solver_stats
+        return stats.get("damping_branch_end")
+
     @classmethod
     def of(cls, payload_kg: float, traj: Trajectory, route: SeedRoute, *, n_solves: int = 1,
            solve_time_s: float | None = None, continued_from_kg: float | None = None,
@@ -128,7 +136,8 @@ class Attempt:
                          "binding_time_s": self.binding_time_s, "n_solves": self.n_solves,
                          "solve_time_s": self.solve_time_s, "continued_from_kg": self.continued_from_kg,
                          **(self.extremal.summary() if self.extremal is not None else {"extremal": None}),
-                         "branch_end": None if self.branch_end is None else self.branch_end.summary()})
+                         "branch_end": None if self.branch_end is None else self.branch_end.summary(),
+                         "damping_branch_end": self.damping_branch_end})
 
 
 @dataclass(frozen=True)

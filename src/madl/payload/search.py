@@ -123,6 +123,11 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
         # the paper counts a lost accuracy as the limit too, but the user must see it was not a bound
         status, failed_at = PayloadStatus.FAILED_SOLVE, stop.payload_kg
         why = f"; {stop.branch_end.message}" if stop.branch_end is not None else ""
+        damped_end = stop.damping_branch_end
+        if damped_end is not None:
+            how = ("turns back" if damped_end["kind"] == "fold" else "stalls")
+            why += (f"; the damped extremal leading there {how} at an added β = {damped_end['added_kelvin_voigt_s']:.3g} s "
+                    f"(pseudo-arclength in β), before the links as configured")
         note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}{why}), "
                 f"and the largest torque ratio at {best.payload_kg:.4g} kg is only {best.max_torque_ratio:.3f}"
                 + (f"; {note}" if note else ""))

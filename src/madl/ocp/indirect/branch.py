@@ -46,7 +46,7 @@ from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_r
 from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix, newton_matrix_seconds
 from scipy.interpolate import CubicHermiteSpline
 
-__all__ = ["BranchPoint", "PayloadBranch", "BranchEnd", "BranchEndKind", "probe", "smallest_singular_value", "THETA",
+__all__ = ["BranchPoint", "PayloadBranch", "HomotopyBranch", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "smallest_singular_value", "THETA",
            "tangent_guess", "tangent_predictor", "TangentPredictors"]
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
@@ -148,7 +148,7 @@ class PayloadBranch:
         self.weights = THETA * np.concatenate([np.tile(1.0 / self.scale_y**2, self.M), np.ones(self.k)]) / self.N
         self.stats = {"residuals": 0, "jacobians": 0, "factorizations": 0, "time_s": 0.0}
         self._p_cache: dict = {}
-        m0 = float(self.spec.payload[0])
+        m0 = self._start_value()
         z = self._pack(y, nu)
         # the start, converged on this mesh (it is already, to its solver's tolerance), and its tangent
         self.points: list[BranchPoint] = []
@@ -157,6 +157,17 @@ class PayloadBranch:
             raise RuntimeError("the start does not converge on its own mesh")
         tau_z, tau_m = self._tangent(z, m0, None)
         self.points.append(self._point(z, m0, tau_z, tau_m, its, 0.0))
+
+    # ------------------------------------------------------------------ the parameter continued (hooks)
+    #: the parameter continued, and what lies past the end of the branch, for messages
+    parameter, beyond = "payload", "at heavier payloads"
+
+    def _start_value(self) -> float:
+        return float(self.spec.payload[0])
+
+    def describe(self, value: float) -> str:
+        """A value of the continued parameter, for messages."""
+        return f"{value:.5g} kg"
 
     # ------------------------------------------------------------------ pieces
     def _pack(self, y, nu):
@@ -300,7 +311,7 @@ class PayloadBranch:
         z0 = self._pack(last.y, last.nu)
         z, m = z0 + ds * last.tau_z, last.m + ds * last.tau_m
         if m < 0.0:
-            return None, f"the branch reaches m_p = 0 (at {last.m:.4g} kg it heads to lighter payloads)"
+            return None, f"the branch reaches the parameter's 0 (at {self.describe(last.m)} it heads below)"
         # the bordered matrix of the last point's tangent, refreshed when the corrector struggles
         if self._lu is None:  # (a factorisation failed after the last point's: its own, again)
             self._tangent(z0, last.m, (last.tau_z, last.tau_m))
@@ -334,7 +345,7 @@ class PayloadBranch:
             if not (np.isfinite(m) and m >= 0.0 and abs(m - last.m) <= 4.0 * abs(ds) + 1e-9):
                 # the corrector left the step's neighbourhood (measured: a diverging corrector reached −698 kg)
                 self.stats["time_s"] += time.perf_counter() - start
-                return None, f"the corrector left the step's neighbourhood (m = {m:.4g} kg)"
+                return None, f"the corrector left the step's neighbourhood (at {self.describe(m)})"
             col, bcr = self._defects(z, m)
             if col <= tol and bcr <= 1e-8:
                 lu = None  # (a fresh bordered matrix of this step's: freed before the new point's is built)
@@ -383,7 +394,7 @@ class PayloadBranch:
 
         y = CubicSpline(self.t, point.y, axis=1)(like.t)
         return dataclasses.replace(like, x=y[: self.nx], lam=y[self.nx :],
-                                   message=f"{like.message}; moved to {point.m:g} kg along its branch by "
+                                   message=f"{like.message}; moved to {self.describe(point.m)} along its branch by "
                                            f"pseudo-arclength")
 
     def result_of(self, point: BranchPoint) -> BvpResult:
@@ -396,6 +407,43 @@ class PayloadBranch:
                          message="converged by pseudo-arclength continuation", success=True,
                          niter=point.corrector_iterations, rms_residuals=res,
                          stats={"residual_max": float(np.max(res))})
+
+
+class HomotopyBranch(PayloadBranch):
+    """The branch of one extremal of ``spec``'s TPBVP along a straight line in the model's parameters, at a fixed payload.
+
+    p(μ) = p_from + μ·(p_to − p_from): ``start`` solves the problem with p_from (μ = 0), and the branch heads
+    towards p_to (μ = 1). ``spec.model`` must be the derivation both vectors belong to. Every point is a solution
+    of the problem with p(μ): where a model's homotopy parameter enters p linearly (the added Kelvin–Voigt β
+    through C = C₀ + β·K, :meth:`~madl.model.model.Model.with_added_damping`; the foreshortening scale λ through
+    S_jk), that is the model at the parameter in between, and a step a little past μ = 1 is the line's extension
+    (e.g. a slightly negative added β), which only the corrector visits. Here ``m`` of a :class:`BranchPoint`, of
+    :meth:`land` and of :func:`follow_branch`'s :class:`BranchEnd` (``payload_kg``) is μ, and ``τ_m`` its
+    tangent component; ``describe(μ)``, ``parameter`` and ``beyond`` name it, and what lies past a fold, for
+    messages.
+    """
+
+    parameter, beyond = "homotopy", "further along the homotopy"
+
+    def __init__(self, spec, options, start, p_from, p_to, describe=None, parameter: str | None = None,
+                 beyond: str | None = None):
+        self.parameter = self.parameter if parameter is None else parameter
+        self.beyond = self.beyond if beyond is None else beyond
+        self._p_from = np.asarray(p_from, dtype=float)
+        self._p_to = np.asarray(p_to, dtype=float)
+        if self._p_from.shape != self._p_to.shape or not (np.all(np.isfinite(self._p_from)) and np.all(np.isfinite(self._p_to))):
+            raise ValueError("HomotopyBranch: p_from and p_to must be finite parameter vectors of one shape")
+        self._describe = describe
+        super().__init__(spec, options, start)
+
+    def _start_value(self) -> float:
+        return 0.0
+
+    def describe(self, value: float) -> str:
+        return f"μ = {value:.5g}" if self._describe is None else self._describe(value)
+
+    def _p(self, mu: float) -> np.ndarray:
+        return self._p_from + float(mu) * (self._p_to - self._p_from)
 
 
 class BranchEndKind(enum.Enum):
@@ -483,9 +531,20 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
     except RuntimeError as exc:
         return None, BranchEnd(BranchEndKind.STALLED, float(spec.payload[0]), float("nan"), float("nan"),
                                float("nan"), 0, time.perf_counter() - started, str(exc)), None
-    first = branch.points[0]  # its tangent points to heavier payloads (PayloadBranch orients it so)
-    if target_kg <= first.m:
-        raise ValueError(f"probe: target {target_kg} kg must be heavier than the start's {first.m} kg")
+    return follow_branch(branch, target_kg, first_step=first_step_kg, max_steps=max_steps, min_step=min_step,
+                         budget_s=budget_s, vertical_tau_m=vertical_tau_m, started=started)
+
+
+def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, max_steps: int = 60,
+                  min_step: float = 1e-6, budget_s: float = 180.0, vertical_tau_m: float | None = None,
+                  started: float | None = None) -> tuple[BranchPoint | None, BranchEnd | None, PayloadBranch]:
+    """:func:`probe`'s continuation on a branch already started: towards ``target``, a value of its parameter
+    above the start's (a payload, or μ = 1 of a :class:`HomotopyBranch`). Same steps, outcomes and messages."""
+    started = time.perf_counter() if started is None else started
+    first = branch.points[0]  # its tangent points to larger values of the parameter (PayloadBranch orients it so)
+    if target <= first.m:
+        raise ValueError(f"probe: target {branch.describe(target)} must be above the start's {branch.describe(first.m)}")
+    target_kg, first_step_kg, at = target, first_step, branch.describe
     sigma0 = branch.sigma_min(first)
     ds = abs(first_step_kg)
     steps = 0
@@ -503,25 +562,25 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
             landed = branch.land(target_kg)
             if landed is not None:
                 return landed, None, branch
-            why = f"the branch passes {target_kg:.4g} kg but Newton does not land on it"
+            why = f"the branch passes {at(target_kg)} but Newton does not land on it"
             break
         if vertical_tau_m is not None and 0 <= point.tau_m <= vertical_tau_m:  # at the turn itself
             sig = branch.sigma_min(point)
             return None, BranchEnd(
                 BranchEndKind.FOLD, float(point.m), sig, sigma0, float(point.tau_m), steps,
                 time.perf_counter() - started,
-                f"the extremal's branch turns vertical at {point.m:.5g} kg (tangent's payload component "
+                f"the extremal's branch turns vertical at {at(point.m)} (tangent's {branch.parameter} component "
                 f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, "
-                f"{_ratio(sig, sigma0):.2g} of its value at {first.m:.4g} kg): it does not exist at heavier payloads"), branch
+                f"{_ratio(sig, sigma0):.2g} of its value at {at(first.m)}): it does not exist {branch.beyond}"), branch
         if point.tau_m < 0:  # the payload turned back: a fold
             m_fold = _fold_payload(branch.points)
             near = min(branch.points, key=lambda p: abs(p.m - m_fold))
             sig = branch.sigma_min(near)
             return None, BranchEnd(
                 BranchEndKind.FOLD, float(m_fold), sig, sigma0, float(near.tau_m), steps, time.perf_counter() - started,
-                f"the extremal's branch turns back at {m_fold:.5g} kg (tangent's payload component changed sign; "
+                f"the extremal's branch turns back at {at(m_fold)} (tangent's {branch.parameter} component changed sign; "
                 f"smallest singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at "
-                f"{first.m:.4g} kg): it does not exist at heavier payloads"), branch
+                f"{at(first.m)}): it does not exist {branch.beyond}"), branch
         ds *= 1.3
     last = branch.points[-1]
     spent = (f"{steps} steps, the most allowed" if steps >= max_steps else
@@ -529,8 +588,8 @@ def probe(spec, options, start, target_kg: float, *, first_step_kg: float, max_s
     sig = branch.sigma_min(last)
     return None, BranchEnd(
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
-        f"the arclength continuation stalls at {last.m:.5g} kg ({why or spent}; smallest "
-        f"singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at {first.m:.4g} kg)"), branch
+        f"the arclength continuation stalls at {at(last.m)} ({why or spent}; smallest "
+        f"singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at {at(first.m)})"), branch
 
 
 def tangent_predictor(spec, options, start, previous=None):
