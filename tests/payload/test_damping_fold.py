@@ -89,3 +89,44 @@ def test_a_homotopy_branch_refuses_parameter_vectors_that_do_not_match():
     bad[0] = float("nan")
     with pytest.raises(ValueError, match="finite"):
         HomotopyBranch(dataclasses.replace(spec, model=twin, _cache={}).with_payload(0.5), OPTIONS, damped, p, bad)
+
+
+def test_the_descent_replays_only_its_last_solve_the_problem_as_configured(monkeypatch):
+    import importlib
+
+    spec = _spec()
+    m = 1.3
+    twin, damped = _damped(spec, ADDED, (1.0, 1.25, m))
+    solve_module = importlib.import_module("madl.ocp.solve")
+    calls = []
+    real = solve_module.solve
+
+    def recording(s, options=None, **kw):
+        calls.append((s.model.added_kelvin_voigt, s.model is spec.model, options.replay))
+        return real(s, options, **kw)
+
+    monkeypatch.setattr(solve_module, "solve", recording)
+    traj, solves, steps = descend_damping(spec.with_payload(m), OPTIONS, damped, ADDED)
+    assert traj.success and traj.status.value == "success"
+    assert len(calls) == solves >= 2
+    assert all(beta > 0 and not configured and not replay for beta, configured, replay in calls[:-1]), calls
+    assert calls[-1] == (0.0, True, True)  # the answer: the configured model, replayed
+
+
+def test_a_last_solve_that_misses_the_replay_is_solved_again_tighter_and_replayed():
+    """On a mesh sized by a loose tolerance (3e-3) the arm's optimum converges and misses the replay (h = 5.7e-4 >
+    ε = 1e-4, measured); solved again from it at a tenth of the tolerance it replays, and its cost is the one at the
+    default tolerance (1e-4), to the 1e-5 that a tolerance of 3e-4 leaves (the loose 1e-2 left 7e-5)."""
+    from madl.ocp.result import SolveStatus
+    from madl.payload.damping import solve_configured
+
+    spec = _spec().with_payload(1.0)
+    loose = IndirectOptions(compile=False, tol=3e-3, min_intervals=10, phase_per_interval=2.0)
+    missed = solve(spec, loose, raise_on_failure=False)
+    assert missed.status is SolveStatus.REPLAY_MISS
+    steps: list = []
+    traj, solves = solve_configured(spec, loose, missed, steps)
+    assert solves == 2 and steps == ["0 s replay_miss", "0 s at tolerance 0.0003 success"]
+    assert traj.success and "solved again at tolerance 0.0003" in traj.message
+    reference = solve(spec, OPTIONS)
+    assert traj.cost == pytest.approx(reference.cost, rel=1e-5, abs=0.0)

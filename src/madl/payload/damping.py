@@ -25,7 +25,7 @@ from madl.errors import InputError
 from madl.ocp.result import SolveStatus, Trajectory
 from madl.payload.result import Attempt, SeedRoute
 
-__all__ = ["damped_touch_evaluator", "descend_damping", "damping_twin", "FIRST_RATIO", "SMALLEST_RATIO", "NEGLIGIBLE_FRACTION"]
+__all__ = ["damped_touch_evaluator", "descend_damping", "solve_configured", "damping_twin", "FIRST_RATIO", "SMALLEST_RATIO", "NEGLIGIBLE_FRACTION"]
 
 # the descent β → r·β: r = FIRST_RATIO first, squared after each converged step (down to SMALLEST_RATIO), its
 # square root after a failure; it fails once r would exceed STALLED_RATIO. Below NEGLIGIBLE_FRACTION of the start,
@@ -36,6 +36,8 @@ FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.
 # step this. Measured at 1.0 kg (two modes per link, from 1.78e-5 s): the damped extremal turns back at 1.71e-5 s,
 # μ = 0.04 away
 FIRST_ARCLENGTH_STEP = 0.05
+# the last solve's tolerance when it converged and missed the replay (:func:`solve_configured`)
+REPLAY_TOLERANCE_FACTOR = 0.1
 
 
 def damping_twin(model):
@@ -48,20 +50,32 @@ def damping_twin(model):
 def descend_damping(spec, options, damped: Trajectory, added: float):
     """The optimum of ``spec`` from ``damped``, the optimum of ``spec`` with ``added`` [s] Kelvin–Voigt damping.
 
-    The steps in between solve :func:`damping_twin` of ``spec.model`` with the added β; the last one solves
-    ``spec`` itself. Returns (Trajectory, solves, steps): that solve, or the failed one where the descent stalled
-    (its message names the added β it stalled at); ``steps`` lists each β tried and its status.
+    The steps in between solve :func:`damping_twin` of ``spec.model`` with the added β, not replayed (they only
+    lead to the last; convergence is what they need); the last one solves ``spec`` itself, replayed
+    (:func:`solve_configured`). Where the geometric steps stall, pseudo-arclength in β continues the extremal from
+    the last converged β: through a steep stretch to 0 and the solve of ``spec`` from there, or to the fold where
+    the damped extremal turns back (it does not reach the links as configured).
+
+    Returns (Trajectory, solves, steps): that solve, or the failed one where the descent stalled (its message names
+    the added β it stalled at, and the fold's; its ``solver_stats["damping_branch_end"]`` the kind of end, fold or
+    stalled, its added β [s], σ_min there and at the start of that continuation, steps and time); ``steps`` lists
+    each β tried and its status (the arclength continuation counts as one solve).
     """
     from madl.ocp.solve import solve
 
     twin = damping_twin(spec.model)
+    leading = dataclasses.replace(options, replay=False)
     beta, ratio, last, solves, steps = added, FIRST_RATIO, damped, 0, []
     while beta > 0.0:
         nxt = beta * ratio if beta * ratio > NEGLIGIBLE_FRACTION * added else 0.0
-        model = spec.model if nxt == 0.0 else twin.with_added_damping(nxt)
-        traj = solve(dataclasses.replace(spec, model=model, _cache={}), options, guess=last, raise_on_failure=False)
-        solves += 1
-        steps.append(f"{nxt:.3g} s {traj.status.value}")
+        if nxt == 0.0:
+            traj, n = solve_configured(spec, options, last, steps)
+            solves += n
+        else:
+            traj = solve(dataclasses.replace(spec, model=twin.with_added_damping(nxt), _cache={}), leading, guess=last,
+                         raise_on_failure=False)
+            solves += 1
+            steps.append(f"{nxt:.3g} s {traj.status.value}")
         if traj.success:
             beta, last, ratio = nxt, traj, max(ratio * ratio, SMALLEST_RATIO)
             continue
@@ -71,12 +85,36 @@ def descend_damping(spec, options, damped: Trajectory, added: float):
     return last, solves, steps
 
 
+def solve_configured(spec, options, guess: Trajectory, steps: list) -> tuple[Trajectory, int]:
+    """The descent's last solve: ``spec`` itself from ``guess``, replayed; (Trajectory, solves).
+
+    Where it converges and misses the replay, it is solved once more from that solution with the tolerance
+    ``REPLAY_TOLERANCE_FACTOR`` times tighter (the mesh refines where the residual is largest), and that solve is
+    the answer, replayed again. Measured at 0.75 kg, paper case 1, two undamped modes per link: converged on 9259
+    nodes (residual 1e-4) and missed by h = 1.9e-4 > ε = 1e-4. On the one-link arm of tests/payload/test_damping_fold.py
+    the replay's h fell from 9.5e-3 to 5.7e-4 as the tolerance went from 1e-2 to 3e-3, and met ε at 1e-4.
+    """
+    from madl.ocp.solve import solve
+
+    traj = solve(spec, options, guess=guess, raise_on_failure=False)
+    steps.append(f"0 s {traj.status.value}")
+    if traj.status is not SolveStatus.REPLAY_MISS:
+        return traj, 1
+    tighter = dataclasses.replace(options, tol=options.tol * REPLAY_TOLERANCE_FACTOR)
+    again = solve(spec, tighter, guess=traj, raise_on_failure=False)
+    steps.append(f"0 s at tolerance {tighter.tol:.2g} {again.status.value}")
+    if again.success:
+        again = dataclasses.replace(again, message=(
+            f"{again.message}; solved again at tolerance {tighter.tol:.2g} after the solve at {options.tol:.2g} "
+            f"missed the replay ({traj.message.rsplit('; ', 1)[-1]})"))
+    return again, 2
+
+
 def _follow_to_zero(spec, options, twin, last: Trajectory, beta: float, failed: Trajectory, solves: int, steps: list):
     """Where the geometric steps stall at ``beta``: pseudo-arclength from ``last`` (the optimum with ``beta`` added)
     along the added damping, through a steep stretch to 0 (then the solve of ``spec`` itself from there), or to the
     fold where the damped extremal turns back (a failure, located: its β and the Newton matrix's σ_min)."""
     from madl.ocp.indirect.branch import BranchEndKind, HomotopyBranch, follow_branch
-    from madl.ocp.solve import solve
 
     def at(mu: float) -> str:
         return f"an added β = {beta * (1.0 - mu):.3g} s"
@@ -105,9 +143,8 @@ def _follow_to_zero(spec, options, twin, last: Trajectory, beta: float, failed: 
         return dataclasses.replace(failed, status=SolveStatus.NOT_CONVERGED, message=message,
                                    solver_stats={**failed.solver_stats, **stats}), solves, steps
     steps.append(f"pseudo-arclength from {beta:.3g} s to 0 s ({len(branch.points)} points, {spent:.0f} s)")
-    traj = solve(spec, options, guess=branch.guess_at(point, like=last), raise_on_failure=False)
-    solves += 1
-    steps.append(f"0 s {traj.status.value}")
+    traj, n = solve_configured(spec, options, branch.guess_at(point, like=last), steps)
+    solves += n
     if not traj.success:
         message = f"the damping homotopy reached 0 s by pseudo-arclength, but its solve failed (added: {', '.join(steps)}): {traj.message}"
         return dataclasses.replace(traj, status=SolveStatus.NOT_CONVERGED, message=message), solves, steps
