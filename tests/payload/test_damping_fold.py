@@ -115,8 +115,9 @@ def test_the_descent_replays_only_its_last_solve_the_problem_as_configured(monke
 
 def test_a_last_solve_that_misses_the_replay_is_solved_again_tighter_and_replayed():
     """On a mesh sized by a loose tolerance (3e-3) the arm's optimum converges and misses the replay (h = 5.7e-4 >
-    ε = 1e-4, measured); solved again from it at a tenth of the tolerance it replays, and its cost is the one at the
-    default tolerance (1e-4), to the 1e-5 that a tolerance of 3e-4 leaves (the loose 1e-2 left 7e-5)."""
+    ε = 1e-4, measured); solved again from it at a quarter of the tolerance it replays, and its cost is the one at the
+    default tolerance (1e-4), to 3e-5: a tolerance of 7.5e-4 leaves 1.1e-5 (measured), the loose 1e-2 left 7.5e-5,
+    and this arm's two extremals near its fold differ by 6.6e-5 (tests/payload/test_branches.py)."""
     from madl.ocp.result import SolveStatus
     from madl.payload.damping import solve_configured
 
@@ -126,7 +127,7 @@ def test_a_last_solve_that_misses_the_replay_is_solved_again_tighter_and_replaye
     assert missed.status is SolveStatus.REPLAY_MISS
     steps: list = []
     traj, solves = solve_configured(spec, loose, missed, steps)
-    assert solves == 2 and steps == ["0 s replay_miss", "0 s at tolerance 0.0003 success"]
-    assert traj.success and "solved again at tolerance 0.0003" in traj.message
+    assert solves == 2 and steps == ["0 s replay_miss", "0 s at tolerance 0.00075 success"]
+    assert traj.success and "solved again at tolerance 0.00075" in traj.message
     reference = solve(spec, OPTIONS)
-    assert traj.cost == pytest.approx(reference.cost, rel=1e-5, abs=0.0)
+    assert traj.cost == pytest.approx(reference.cost, rel=3e-5, abs=0.0)

@@ -37,7 +37,7 @@ FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.
 # μ = 0.04 away
 FIRST_ARCLENGTH_STEP = 0.05
 # the last solve's tolerance when it converged and missed the replay (:func:`solve_configured`)
-REPLAY_TOLERANCE_FACTOR = 0.1
+REPLAY_TOLERANCE_FACTOR = 0.25
 
 
 def damping_twin(model):
@@ -71,6 +71,8 @@ def descend_damping(spec, options, damped: Trajectory, added: float):
         if nxt == 0.0:
             traj, n = solve_configured(spec, options, last, steps)
             solves += n
+            if n == 2:  # converged and missed the replay: reached, and closer steps in β would not change that
+                return traj, solves, steps
         else:
             traj = solve(dataclasses.replace(spec, model=twin.with_added_damping(nxt), _cache={}), leading, guess=last,
                          raise_on_failure=False)
@@ -90,7 +92,8 @@ def solve_configured(spec, options, guess: Trajectory, steps: list) -> tuple[Tra
 
     Where it converges and misses the replay, it is solved once more from that solution with the tolerance
     ``REPLAY_TOLERANCE_FACTOR`` times tighter (the mesh refines where the residual is largest), and that solve is
-    the answer, replayed again. Measured at 0.75 kg, paper case 1, two undamped modes per link: converged on 9259
+    the answer, replayed again; solves = 2 says so. A tenth of the tolerance asked for more than the memory rule's
+    mesh at two modes per link (15,789 nodes, IndirectOptions.max_nodes) on case 1 with clamped-free modes. Measured at 0.75 kg, paper case 1, two undamped modes per link: converged on 9259
     nodes (residual 1e-4) and missed by h = 1.9e-4 > ε = 1e-4. On the one-link arm of tests/payload/test_damping_fold.py
     the replay's h fell from 9.5e-3 to 5.7e-4 as the tolerance went from 1e-2 to 3e-3, and met ε at 1e-4.
     """
@@ -103,11 +106,14 @@ def solve_configured(spec, options, guess: Trajectory, steps: list) -> tuple[Tra
     tighter = dataclasses.replace(options, tol=options.tol * REPLAY_TOLERANCE_FACTOR)
     again = solve(spec, tighter, guess=traj, raise_on_failure=False)
     steps.append(f"0 s at tolerance {tighter.tol:.2g} {again.status.value}")
+    missed = traj.message.rsplit("; ", 1)[-1]
     if again.success:
-        again = dataclasses.replace(again, message=(
-            f"{again.message}; solved again at tolerance {tighter.tol:.2g} after the solve at {options.tol:.2g} "
-            f"missed the replay ({traj.message.rsplit('; ', 1)[-1]})"))
-    return again, 2
+        message = (f"{again.message}; solved again at tolerance {tighter.tol:.2g} after the solve at {options.tol:.2g} "
+                   f"missed the replay ({missed})")
+    else:
+        message = (f"the damping homotopy reached the problem as configured, whose solution converges and misses the "
+                   f"replay ({missed}); solved again at tolerance {tighter.tol:.2g}: {again.message}")
+    return dataclasses.replace(again, message=message), 2
 
 
 def _follow_to_zero(spec, options, twin, last: Trajectory, beta: float, failed: Trajectory, solves: int, steps: list):
