@@ -38,6 +38,9 @@ FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.
 FIRST_ARCLENGTH_STEP = 0.05
 # the last solve's tolerance when it converged and missed the replay (:func:`solve_configured`)
 REPLAY_TOLERANCE_FACTOR = 0.25
+# ... on at most this many times the mesh nodes of the solve that missed (the solver's own limit, 600,000 unknowns,
+# is 15,789 nodes at two modes per link, which that refinement outgrew from 9259 at 0.75 kg on case 1)
+REPLAY_NODE_GROWTH = 2.5
 
 
 def damping_twin(model):
@@ -92,8 +95,7 @@ def solve_configured(spec, options, guess: Trajectory, steps: list) -> tuple[Tra
 
     Where it converges and misses the replay, it is solved once more from that solution with the tolerance
     ``REPLAY_TOLERANCE_FACTOR`` times tighter (the mesh refines where the residual is largest), and that solve is
-    the answer, replayed again; solves = 2 says so. A tenth of the tolerance asked for more than the memory rule's
-    mesh at two modes per link (15,789 nodes, IndirectOptions.max_nodes) on case 1 with clamped-free modes. Measured at 0.75 kg, paper case 1, two undamped modes per link: converged on 9259
+    the answer, replayed again; solves = 2 says so. Its mesh may grow to ``REPLAY_NODE_GROWTH`` times the first's. Measured at 0.75 kg, paper case 1, two undamped modes per link: converged on 9259
     nodes (residual 1e-4) and missed by h = 1.9e-4 > ε = 1e-4. On the one-link arm of tests/payload/test_damping_fold.py
     the replay's h fell from 9.5e-3 to 5.7e-4 as the tolerance went from 1e-2 to 3e-3, and met ε at 1e-4.
     """
@@ -103,7 +105,9 @@ def solve_configured(spec, options, guess: Trajectory, steps: list) -> tuple[Tra
     steps.append(f"0 s {traj.status.value}")
     if traj.status is not SolveStatus.REPLAY_MISS:
         return traj, 1
-    tighter = dataclasses.replace(options, tol=options.tol * REPLAY_TOLERANCE_FACTOR)
+    nodes = traj.t.size // 2 + 1  # (the Trajectory holds the mesh nodes and the midpoints between them)
+    tighter = dataclasses.replace(options, tol=options.tol * REPLAY_TOLERANCE_FACTOR,
+                                  max_nodes=max(options.max_nodes or 0, int(REPLAY_NODE_GROWTH * nodes)))
     again = solve(spec, tighter, guess=traj, raise_on_failure=False)
     steps.append(f"0 s at tolerance {tighter.tol:.2g} {again.status.value}")
     missed = traj.message.rsplit("; ", 1)[-1]
