@@ -177,6 +177,26 @@ def test_a_failed_solve_whose_damped_extremal_turns_back_in_the_damping_says_whe
     assert all(a.summary()["damping_branch_end"] is None for a in res.attempts if a.converged)
 
 
+def test_none_allowed_names_the_damped_fold_at_the_smallest_payload(affine_case):
+    """When even the first payload fails at a located fold in β, the search's message says where the damped extremal
+    turned back (measured: linear links, two undamped modes, case 1 at 1.5 kg, the fold at 8.77e-7 s)."""
+    import types
+
+    end = {"kind": "fold", "added_kelvin_voigt_s": 8.77e-7, "from_added_kelvin_voigt_s": 3.29e-6, "sigma_min": 6e-11,
+           "sigma_min_start": 1.7e-9, "steps": 63, "time_s": 252.0}
+    failed = types.SimpleNamespace(solver_stats={"damping_branch_end": end})
+
+    def folding(m, near):
+        return Attempt(payload_kg=m, status=SolveStatus.NOT_CONVERGED, route=SeedRoute.DAMPING,
+                       max_torque_ratio=float("inf"), trajectory=failed)
+
+    res = search_bisection(folding, m_min=1.5, step=1.0, e=E)
+    assert res.status is PayloadStatus.NONE_ALLOWED and res.payload_max_kg is None
+    assert "1.5 kg did not converge (not_converged; the damped extremal leading there turns back at an added β = " \
+           "8.77e-07 s" in res.message
+    assert len(res.attempts) == 1
+
+
 def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
     """With a speed-independent bound (K2 = 0) a rest-to-rest swing of Θ in T can move at most
     the inertia J = K1·T²/(4Θ): full torque for half the time, then full braking (the time-optimal

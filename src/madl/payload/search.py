@@ -99,13 +99,25 @@ def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress, max_jump: 
     return run
 
 
+def _failure_why(failed: Attempt) -> str:
+    """What is known of why ``failed`` did not converge, as '; ...' clauses: the end of the branch it was continued on,
+    and the damping route's end in β."""
+    why = f"; {failed.branch_end.message}" if failed.branch_end is not None else ""
+    damped_end = failed.damping_branch_end
+    if damped_end is not None:
+        how = ("turns back" if damped_end["kind"] == "fold" else "stalls")
+        why += (f"; the damped extremal leading there {how} at an added β = {damped_end['added_kelvin_voigt_s']:.3g} s "
+                f"(pseudo-arclength in β), before the links as configured")
+    return why
+
+
 def _result(criterion, method, e, attempts, start, note="", max_jump: float | None = None,
             reached_max: bool = False) -> PayloadResult:
     allowed = [a for a in attempts if a.allowed]
     wall = time.perf_counter() - start
     if not allowed:
         first = attempts[0]
-        why = (f"did not converge ({first.status.value})" if not first.converged
+        why = (f"did not converge ({first.status.value}{_failure_why(first)})" if not first.converged
                else f"uses {first.max_torque_ratio:.3f} of an envelope")
         return PayloadResult(None, criterion, method, e, attempts, wall, PayloadStatus.NONE_ALLOWED,
                              f"even the smallest payload {first.payload_kg:g} kg {why}", None, max_jump_kg=max_jump)
@@ -122,13 +134,7 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
     elif stop is not None and not stop.converged:
         # the paper counts a lost accuracy as the limit too, but the user must see it was not a bound
         status, failed_at = PayloadStatus.FAILED_SOLVE, stop.payload_kg
-        why = f"; {stop.branch_end.message}" if stop.branch_end is not None else ""
-        damped_end = stop.damping_branch_end
-        if damped_end is not None:
-            how = ("turns back" if damped_end["kind"] == "fold" else "stalls")
-            why += (f"; the damped extremal leading there {how} at an added β = {damped_end['added_kelvin_voigt_s']:.3g} s "
-                    f"(pseudo-arclength in β), before the links as configured")
-        note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}{why}), "
+        note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}{_failure_why(stop)}), "
                 f"and the largest torque ratio at {best.payload_kg:.4g} kg is only {best.max_torque_ratio:.3f}"
                 + (f"; {note}" if note else ""))
     ends = [a for a in attempts if a.branch_end is not None and a.converged]
