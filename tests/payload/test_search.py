@@ -197,6 +197,70 @@ def test_none_allowed_names_the_damped_fold_at_the_smallest_payload(affine_case)
     assert len(res.attempts) == 1
 
 
+def _failing_in(evaluate, low: float, high: float, calls: list):
+    """``evaluate`` whose solves fail for low < m < high (a stretch no solve converges on)."""
+
+    def failing(m, near):
+        calls.append(m)
+        if low < m < high:
+            return Attempt(payload_kg=m, status=SolveStatus.NOT_CONVERGED, route=SeedRoute.WARM,
+                           max_torque_ratio=float("inf"))
+        return evaluate(m, near)
+
+    return failing
+
+
+@pytest.mark.parametrize("max_jump", [None, 0.5])
+def test_bisection_steps_over_a_failed_payload_to_the_closed_form_bound(affine_case, max_jump):
+    """With ``past_failures`` the bracketing steps over a payload whose solve fails and ends on the bound above it,
+    within e of the closed form; the result is not a success and names the payload it stepped over. Without, the same
+    failure ends the search with a lower bound below it (the paper's)."""
+    evaluate, exact = affine_case
+    assert exact > 2.5  # the failing stretch lies well below the bound (rigid case 1: 2.83 kg)
+    calls: list = []
+    res = search_bisection(_failing_in(evaluate, 1.2, 1.8, calls), m_min=0.5, step=1.0, e=E, max_jump=max_jump,
+                           past_failures=1)
+    assert res.status is PayloadStatus.PAST_FAILURES and not res.success
+    assert abs(res.payload_max_kg - exact) <= E
+    assert res.unsolved_below_kg == [1.5]
+    assert res.summary()["unsolved_below_kg"] == [1.5]
+    assert "stepped over, whose solves failed: 1.5 kg (not_converged)" in res.message
+    assert calls.count(1.5) == 1  # stepped over, not asked again
+
+    paper = search_bisection(_failing_in(evaluate, 1.2, 1.8, []), m_min=0.5, step=1.0, e=E, max_jump=max_jump)
+    assert paper.status is PayloadStatus.FAILED_SOLVE  # the bisection below 1.5 kg finds the stretch's edge
+    assert 1.2 - E <= paper.payload_max_kg <= 1.2 < paper.failed_at_kg <= 1.2 + E
+    assert paper.unsolved_below_kg == []
+
+
+def test_bisection_steps_over_no_more_failures_than_allowed(affine_case):
+    """One failure may be stepped over; the second ends the bracket, and the search reports the lower bound below
+    the first (its bisection meets the failing stretch again)."""
+    evaluate, exact = affine_case
+    res = search_bisection(_failing_in(evaluate, 1.2, 2.8, []), m_min=0.5, step=1.0, e=E, past_failures=1)
+    assert res.status is PayloadStatus.FAILED_SOLVE
+    assert res.payload_max_kg <= 1.2 and res.failed_at_kg < 2.8
+    assert res.unsolved_below_kg == []
+
+
+@pytest.mark.parametrize("bad", [-1, True, 1.5, 11, "2"])
+def test_past_failures_must_be_a_small_whole_number(affine_case, bad):
+    evaluate, _ = affine_case
+    with pytest.raises(InputError, match="past_failures"):
+        search_bisection(evaluate, m_min=0.5, past_failures=bad)
+
+
+def test_past_failures_is_a_choice_of_the_touch_bisection():
+    from madl.payload import Criterion, SearchMethod
+    from madl.payload.study import find_madl
+
+    spec = paper_spec("rigid", modes=0, payload=0.5)
+    with pytest.raises(InputError, match="past_failures = 2: a choice of the touch bisection"):
+        find_madl(spec, Criterion.TOUCH, search=SearchMethod.TWO_STAGE, past_failures=2)
+    with pytest.raises(InputError, match="past_failures = 2: a choice of the touch bisection"):
+        find_madl(spec, Criterion.FEASIBLE, past_failures=2)
+
+
 def test_feasible_matches_the_bang_bang_limit_of_a_rigid_link():
     """With a speed-independent bound (K2 = 0) a rest-to-rest swing of Θ in T can move at most
     the inertia J = K1·T²/(4Θ): full torque for half the time, then full braking (the time-optimal

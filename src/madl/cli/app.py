@@ -367,6 +367,10 @@ def payload(
         None, "--damping-homotopy", help="touch: reach each payload from the links with this Kelvin–Voigt β [s] "
         "added (e.g. 1.2e-4), their branch continued in the payload, the added damping then taken to zero; for "
         "undamped links whose own branch moves too fast with the payload (two modes per link)"),
+    past_failures: int = typer.Option(
+        0, "--past-failures", help="touch, bisection: step over at most this many payloads whose solves fail while "
+        "bracketing, and go on to a bound above them (the result then names them and exits 1); 0, the paper's: a "
+        "failed solve ends the search"),
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
@@ -409,7 +413,7 @@ def payload(
                 study = find_madl(spec, criterion, search=chosen, method=method, m_min=m_min,
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
                                   scan_max=scan_max, compile=compile_, seed=None if seed is None else seed.seed(),
-                                  damping_homotopy=damping_homotopy,
+                                  damping_homotopy=damping_homotopy, past_failures=past_failures,
                                   progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:

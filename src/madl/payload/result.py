@@ -42,6 +42,8 @@ class PayloadStatus(enum.Enum):
     BRANCH_END = "branch_end"  # the extremal followed turns back at a located fold below any bound, and no other
     # extremal was found beyond it: the MADL of that extremal, a lower bound of the problem's
     NONE_ALLOWED = "none_allowed"  # even the smallest payload is not allowed (or its solve failed)
+    PAST_FAILURES = "past_failed_solves"  # a motor bound (or m_max) ends the search, but it stepped over lighter
+    # payloads whose solves failed (``past_failures``): the MADL only if the optima there stay inside the envelopes
     NLP_FAILED = "nlp_failed"  # feasible: the maximum-payload NLP or its polishing solve failed
 
     @property
@@ -156,6 +158,8 @@ class PayloadResult:
         The trajectory at ``payload_max_kg``.
     failed_at_kg
         With ``FAILED_SOLVE``: the payload whose solve failed.
+    unsolved_below_kg
+        The payloads below ``payload_max_kg`` whose solves failed (with ``PAST_FAILURES``; else empty).
     nlp_payload_kg
         Feasible criterion: the NLP's own m_p (before the polishing margin).
     """
@@ -181,6 +185,13 @@ class PayloadResult:
     def solves(self) -> int:
         """Trajectory solves, counting continuation substeps and retries."""
         return sum(a.n_solves for a in self.attempts)
+
+    @property
+    def unsolved_below_kg(self) -> list[float]:
+        """Payloads lighter than the MADL whose solves failed, in increasing order (a search that stepped over them)."""
+        if self.payload_max_kg is None:
+            return []
+        return sorted({a.payload_kg for a in self.attempts if not a.converged and a.payload_kg < self.payload_max_kg})
 
     @property
     def best(self) -> Attempt | None:
@@ -226,6 +237,7 @@ class PayloadResult:
             "start_extremal_payload_max_kg": self.start_extremal_payload_max_kg,
             "extremals_met": sorted({a.extremal.kind.value for a in self.attempts if a.extremal is not None}),
             "failed_at_kg": self.failed_at_kg,
+            "unsolved_below_kg": self.unsolved_below_kg,
             "max_jump_kg": self.max_jump_kg,
             "nlp_payload_kg": self.nlp_payload_kg,
             "basis_payload_kg": None if self.trajectory is None else self.trajectory.basis_payload_kg,

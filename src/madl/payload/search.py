@@ -77,6 +77,7 @@ def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress, max_jump: 
     each a recorded attempt warm-started from the last. The march stops at the
     first step that is not allowed and returns it (its payload is then below
     the one asked for, and the searches use it as the new upper end).
+    ``run(m, march=False)`` evaluates m alone (a search stepping over a failed solve).
     """
 
     def one(m: float) -> Attempt:
@@ -86,9 +87,9 @@ def _recorder(evaluate: Evaluator, attempts: list[Attempt], progress, max_jump: 
             progress(a, len(attempts))
         return a
 
-    def run(m: float) -> Attempt:
+    def run(m: float, march: bool = True) -> Attempt:
         near = _nearest(attempts, m)
-        if max_jump is not None and near is not None and abs(m - near.payload_kg) > max_jump * (1 + 1e-9):
+        if march and max_jump is not None and near is not None and abs(m - near.payload_kg) > max_jump * (1 + 1e-9):
             n = math.ceil(abs(m - near.payload_kg) / max_jump)
             for m_k in near.payload_kg + (m - near.payload_kg) * np.arange(1, n) / n:
                 a = one(float(m_k))
@@ -137,6 +138,16 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
         note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}{_failure_why(stop)}), "
                 f"and the largest torque ratio at {best.payload_kg:.4g} kg is only {best.max_torque_ratio:.3f}"
                 + (f"; {note}" if note else ""))
+    unsolved = sorted((a for a in attempts if not a.converged and a.payload_kg < best.payload_kg),
+                      key=lambda a: a.payload_kg)
+    if unsolved:
+        if status in (PayloadStatus.BOUND, PayloadStatus.M_MAX):
+            status = PayloadStatus.PAST_FAILURES
+        gaps = ", ".join(f"{a.payload_kg:.4g} kg ({a.status.value}{_failure_why(a)})" for a in unsolved)
+        ratios = [a.max_torque_ratio for a in attempts if a.converged and a.payload_kg < best.payload_kg]
+        note = (f"it holds only if the optima stay inside the envelopes at the lighter payloads the search stepped "
+                f"over, whose solves failed: {gaps}; the converged payloads below {best.payload_kg:.4g} kg use at most "
+                f"{max(ratios):.3f} of an envelope" + (f"; {note}" if note else ""))
     ends = [a for a in attempts if a.branch_end is not None and a.converged]
     if ends:
         switched = ", ".join(f"at {a.payload_kg:.4g} kg ({a.branch_end.message})" for a in ends)
@@ -146,6 +157,15 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
            + (f"; {note}" if note else ""))
     return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, status, msg, best.trajectory,
                          failed_at_kg=failed_at, max_jump_kg=max_jump)
+
+
+# the most failed solves a bisection may step over (``past_failures``)
+MAX_PAST_FAILURES = 10
+
+
+def check_past_failures(past_failures) -> None:
+    if not isinstance(past_failures, int) or isinstance(past_failures, bool) or not 0 <= past_failures <= MAX_PAST_FAILURES:
+        raise InputError(f"past_failures = {past_failures!r}: must be a whole number in 0..{MAX_PAST_FAILURES}")
 
 
 def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
@@ -189,7 +209,8 @@ def search_two_stage(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
 
 
 def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1.0, e: float = 0.1,
-                     m_max: float = 200.0, max_jump: float | None = None, progress: Callable[[Attempt, int], None] | None = None) -> PayloadResult:
+                     m_max: float = 200.0, max_jump: float | None = None, progress: Callable[[Attempt, int], None] | None = None,
+                     past_failures: int = 0) -> PayloadResult:
     """Bracket the touch payload, then shrink the bracket below ``e``.
 
     Bracketing doubles the step from ``m_min``. Inside the bracket, the next
@@ -198,8 +219,14 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     allowed with an unknown ratio, and the step falls back to bisection.
     With ``max_jump`` [kg], payloads farther than that from a converged solve
     are reached by continuation, as in :func:`search_two_stage`.
+
+    ``past_failures``: while bracketing, a payload whose solve fails is stepped over (the next payload is
+    ``max_jump``, or the bracketing step, above it) up to this many times; the search then ends as
+    ``PAST_FAILURES``, not a success, naming them. 0 (the default, the paper's): a failed solve ends the bracket.
+    Failures inside the final bracket still end it.
     """
     _check(m_min, e, step, m_max, max_jump)
+    check_past_failures(past_failures)
     start = time.perf_counter()
     attempts: list[Attempt] = []
     run = _recorder(evaluate, attempts, progress, max_jump)
@@ -207,14 +234,17 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     lo = run(m_min)
     if not lo.allowed:
         return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
-    width = step
+    width, skips = step, past_failures
     while True:
         m = min(lo.payload_kg + width, m_max)
         hi = run(m)
+        while not hi.converged and skips > 0 and hi.payload_kg < m_max:
+            skips -= 1
+            hi = run(min(hi.payload_kg + (width if max_jump is None else min(max_jump, width)), m_max), march=False)
         if not hi.allowed:
             break
         lo = hi
-        if m >= m_max:
+        if lo.payload_kg >= m_max:
             return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start,
                            f"stopped at m_max = {m_max:g} kg without crossing a bound", max_jump=max_jump,
                            reached_max=True)

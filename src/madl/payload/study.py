@@ -25,7 +25,8 @@ from madl.ocp.problem import OcpSpec
 from madl.ocp.result import Trajectory
 from madl.payload.feasible import max_feasible_payload
 from madl.payload.result import Attempt, Criterion, PayloadResult, SearchMethod
-from madl.payload.search import default_max_jump, search_bisection, search_two_stage, touch_evaluator
+from madl.payload.search import (check_past_failures, default_max_jump, search_bisection, search_two_stage,
+                                 touch_evaluator)
 
 if TYPE_CHECKING:
     from madl.payload.multistart import MultiStart
@@ -135,6 +136,7 @@ def find_madl(
     starts: int = 1,
     seed=None,
     damping_homotopy: float | None = None,
+    past_failures: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> PayloadStudy:
     """The maximum allowable dynamic load of ``spec``'s task.
@@ -167,6 +169,10 @@ def find_madl(
         Touch, indirect: reach each payload's optimum from the links with this Kelvin–Voigt β [s] added, whose
         branch is continued in the payload, and take the added damping to zero there
         (:func:`~madl.payload.damping.damped_touch_evaluator`). None: continue the problem's own branch.
+    past_failures
+        Touch, bisection: step over at most this many payloads whose solves fail while bracketing
+        (:func:`~madl.payload.search.search_bisection`); the result is then ``PAST_FAILURES``, not a success,
+        and names them. 0 (the paper's): a failed solve ends the bracket.
     """
     from madl.ocp.solve import options_for
 
@@ -182,6 +188,10 @@ def find_madl(
         raise InputError(f"seed = {getattr(seed, 'value', seed)}: seeds the indirect solves (touch with the indirect "
                          f"method, or feasible by continuation); this search has none")
     seeded = {} if seed is None else {"seed": seed}
+    check_past_failures(past_failures)
+    if past_failures and not (criterion is Criterion.TOUCH and search is SearchMethod.BISECTION):
+        raise InputError(f"past_failures = {past_failures!r}: a choice of the touch bisection (criterion = touch, "
+                         f"search = bisection)")
     if damping_homotopy is not None and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
         raise InputError(f"damping_homotopy = {damping_homotopy} s: a route of the touch search with the indirect "
                          f"method (criterion = touch, method = indirect)")
@@ -236,7 +246,10 @@ def find_madl(
         attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)
         scanned.append(attempt)
         report(attempt, len(scanned))
-    runner = search_two_stage if search is SearchMethod.TWO_STAGE else search_bisection
     jump = default_max_jump(spec.model) if max_jump is None else max_jump
-    result = runner(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report)
+    if search is SearchMethod.TWO_STAGE:
+        result = search_two_stage(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report)
+    else:
+        result = search_bisection(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report,
+                                  past_failures=past_failures)
     return PayloadStudy(spec, result, scan=scanned)
