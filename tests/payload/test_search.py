@@ -224,7 +224,10 @@ def test_bisection_steps_over_a_failed_payload_to_the_closed_form_bound(affine_c
     assert abs(res.payload_max_kg - exact) <= E
     assert res.unsolved_below_kg == [1.5]
     assert res.summary()["unsolved_below_kg"] == [1.5]
-    assert "stepped over, whose solves failed: 1.5 kg (not_converged)" in res.message
+    assert "stepped over, whose solves failed: 1.5 kg (not_converged; the converged payloads next to it: " in res.message
+    below = max(a.payload_kg for a in res.attempts if a.converged and a.payload_kg < 1.5)
+    ratio = next(a.max_torque_ratio for a in res.attempts if a.payload_kg == below)
+    assert f"{below:.4g} kg at {ratio:.3f} and " in res.message
     assert calls.count(1.5) == 1  # stepped over, not asked again
 
     paper = search_bisection(_failing_in(evaluate, 1.2, 1.8, []), m_min=0.5, step=1.0, e=E, max_jump=max_jump)

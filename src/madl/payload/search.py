@@ -112,6 +112,15 @@ def _failure_why(failed: Attempt) -> str:
     return why
 
 
+def _neighbours(attempts: list[Attempt], failed: Attempt) -> str:
+    """'; between ... ': the converged payloads nearest below and above ``failed`` and their largest torque ratios."""
+    ok = [a for a in attempts if a.converged]
+    below = max((a for a in ok if a.payload_kg < failed.payload_kg), key=lambda a: a.payload_kg, default=None)
+    above = min((a for a in ok if a.payload_kg > failed.payload_kg), key=lambda a: a.payload_kg, default=None)
+    sides = [f"{a.payload_kg:.4g} kg at {a.max_torque_ratio:.3f}" for a in (below, above) if a is not None]
+    return f"; the converged payloads next to it: {' and '.join(sides)} of an envelope" if sides else ""
+
+
 def _result(criterion, method, e, attempts, start, note="", max_jump: float | None = None,
             reached_max: bool = False) -> PayloadResult:
     allowed = [a for a in attempts if a.allowed]
@@ -143,11 +152,10 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
     if unsolved:
         if status in (PayloadStatus.BOUND, PayloadStatus.M_MAX):
             status = PayloadStatus.PAST_FAILURES
-        gaps = ", ".join(f"{a.payload_kg:.4g} kg ({a.status.value}{_failure_why(a)})" for a in unsolved)
-        ratios = [a.max_torque_ratio for a in attempts if a.converged and a.payload_kg < best.payload_kg]
+        gaps = "; ".join(f"{a.payload_kg:.4g} kg ({a.status.value}{_failure_why(a)}{_neighbours(attempts, a)})"
+                         for a in unsolved)
         note = (f"it holds only if the optima stay inside the envelopes at the lighter payloads the search stepped "
-                f"over, whose solves failed: {gaps}; the converged payloads below {best.payload_kg:.4g} kg use at most "
-                f"{max(ratios):.3f} of an envelope" + (f"; {note}" if note else ""))
+                f"over, whose solves failed: {gaps}" + (f"; {note}" if note else ""))
     ends = [a for a in attempts if a.branch_end is not None and a.converged]
     if ends:
         switched = ", ".join(f"at {a.payload_kg:.4g} kg ({a.branch_end.message})" for a in ends)
