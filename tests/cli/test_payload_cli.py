@@ -110,6 +110,19 @@ def test_seed_is_refused_where_no_indirect_solve_uses_it(tmp_path):
     assert res.exit_code == 1 and "--starts 2 solves the feasible NLP" in res.output
 
 
+def test_past_failures_is_refused_where_no_touch_bisection_runs(tmp_path):
+    cfg = _config(tmp_path)
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--starts", "2", "--past-failures", "1"])
+    assert res.exit_code == 1 and "--past-failures 1: a choice of the touch search" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--starts", "2", "--damping-homotopy", "1e-4"])
+    assert res.exit_code == 1 and "--damping-homotopy 0.0001: a choice of the touch search" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--search", "two-stage", "--past-failures", "1"])
+    assert res.exit_code == 1 and "a choice of the touch bisection" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--past-failures", "-1"])
+    assert res.exit_code == 1 and "past_failures = -1: must be a whole number in 0..10" in res.output
+    assert "Traceback" not in res.output
+
+
 def test_damping_homotopy_is_refused_where_it_cannot_apply(tmp_path):
     cfg = _config(tmp_path)  # a rigid link
     res = runner.invoke(app, ["payload", cfg, "--damping-homotopy", "1.2e-4"])

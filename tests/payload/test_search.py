@@ -198,16 +198,44 @@ def test_none_allowed_names_the_damped_fold_at_the_smallest_payload(affine_case)
 
 
 def _failing_in(evaluate, low: float, high: float, calls: list):
-    """``evaluate`` whose solves fail for low < m < high (a stretch no solve converges on)."""
+    """``evaluate`` whose solves fail for low < m < high (a stretch no solve converges on); the converged ones carry
+    a trajectory, so that ``max_jump`` marches from them."""
+    import types
 
     def failing(m, near):
         calls.append(m)
         if low < m < high:
             return Attempt(payload_kg=m, status=SolveStatus.NOT_CONVERGED, route=SeedRoute.WARM,
                            max_torque_ratio=float("inf"))
-        return evaluate(m, near)
+        return dataclasses.replace(evaluate(m, near), trajectory=types.SimpleNamespace(solver_stats={}, basis_payload_kg=None))
 
     return failing
+
+
+def _quartic(m, near):
+    """A torque ratio convex in the payload, 0.5 + 0.5 (m / 3 kg)⁴: the touch payload is 3 kg, and regula falsi from
+    below lands short of it."""
+    import types
+
+    return Attempt(payload_kg=m, status=SolveStatus.SUCCESS, route=SeedRoute.WARM,
+                   max_torque_ratio=0.5 + 0.5 * (m / 3.0) ** 4, binding_actuator="tau_2", binding_time_s=1.0,
+                   trajectory=types.SimpleNamespace(solver_stats={}, basis_payload_kg=None))
+
+
+def test_bisection_steps_over_a_failed_trial_inside_the_bracket():
+    """A trial inside the final bracket that fails is stepped over too: the later trials stay above it, and none is
+    solved again. Here the bracket is [1.5, 3.5] kg, its regula-falsi trial (2.55 kg) fails, and the search ends on
+    the bound at 3 kg. Without ``past_failures`` it ends below the failing stretch."""
+    calls: list = []
+    res = search_bisection(_failing_in(_quartic, 2.4, 2.7, calls), m_min=0.5, step=1.0, e=E, past_failures=1)
+    assert res.status is PayloadStatus.PAST_FAILURES
+    assert abs(res.payload_max_kg - 3.0) <= E
+    assert len(res.unsolved_below_kg) == 1 and 2.4 < res.unsolved_below_kg[0] < 2.7
+    failed = [m for m in calls if 2.4 < m < 2.7]
+    assert failed == list(res.unsolved_below_kg)  # solved once, and never tried again
+
+    paper = search_bisection(_failing_in(_quartic, 2.4, 2.7, []), m_min=0.5, step=1.0, e=E)
+    assert paper.status is PayloadStatus.FAILED_SOLVE and 2.4 - E <= paper.payload_max_kg <= 2.4
 
 
 @pytest.mark.parametrize("max_jump", [None, 0.5])
@@ -222,7 +250,7 @@ def test_bisection_steps_over_a_failed_payload_to_the_closed_form_bound(affine_c
                            past_failures=1)
     assert res.status is PayloadStatus.PAST_FAILURES and not res.success
     assert abs(res.payload_max_kg - exact) <= E
-    assert res.unsolved_below_kg == [1.5]
+    assert res.unsolved_below_kg == (1.5,)
     assert res.summary()["unsolved_below_kg"] == [1.5]
     assert "stepped over, whose solves failed: 1.5 kg (not_converged; the converged payloads next to it: " in res.message
     below = max(a.payload_kg for a in res.attempts if a.converged and a.payload_kg < 1.5)
@@ -233,7 +261,7 @@ def test_bisection_steps_over_a_failed_payload_to_the_closed_form_bound(affine_c
     paper = search_bisection(_failing_in(evaluate, 1.2, 1.8, []), m_min=0.5, step=1.0, e=E, max_jump=max_jump)
     assert paper.status is PayloadStatus.FAILED_SOLVE  # the bisection below 1.5 kg finds the stretch's edge
     assert 1.2 - E <= paper.payload_max_kg <= 1.2 < paper.failed_at_kg <= 1.2 + E
-    assert paper.unsolved_below_kg == []
+    assert paper.unsolved_below_kg == ()
 
 
 def test_bisection_steps_over_no_more_failures_than_allowed(affine_case):
@@ -243,7 +271,7 @@ def test_bisection_steps_over_no_more_failures_than_allowed(affine_case):
     res = search_bisection(_failing_in(evaluate, 1.2, 2.8, []), m_min=0.5, step=1.0, e=E, past_failures=1)
     assert res.status is PayloadStatus.FAILED_SOLVE
     assert res.payload_max_kg <= 1.2 and res.failed_at_kg < 2.8
-    assert res.unsolved_below_kg == []
+    assert res.unsolved_below_kg == ()
 
 
 @pytest.mark.parametrize("bad", [-1, True, 1.5, 11, "2"])

@@ -397,6 +397,9 @@ def payload(
                         f"--criterion feasible (touch searches are chosen by --search)"))
     if starts > 1 and seed is not None:
         fail(InputError(f"--seed {seed.value}: seeds indirect solves; --starts {starts} solves the feasible NLP"))
+    if starts > 1 and (past_failures or damping_homotopy is not None):
+        flag = f"--past-failures {past_failures}" if past_failures else f"--damping-homotopy {damping_homotopy:g}"
+        fail(InputError(f"{flag}: a choice of the touch search; --starts {starts} solves the feasible NLP"))
     if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:
         fail(InputError(f"--starts {starts}: the continuation has one start (--m-min); starts are of the feasible NLP "
                         f"(--feasible-search nlp)"))

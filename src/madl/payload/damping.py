@@ -36,10 +36,11 @@ FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.
 # step this. Measured at 1.0 kg (two modes per link, from 1.78e-5 s): the damped extremal turns back at 1.71e-5 s,
 # μ = 0.04 away
 FIRST_ARCLENGTH_STEP = 0.05
-# ... and at most this many steps (failed ones too) and estimated Newton-matrix seconds. Measured on case 1, two
-# modes per link, linear links at 1.5 kg: from the stall at 3.29e-6 s the extremal creeps to a fold at 8.77e-7 s,
-# found at step 63 (252 s), where the payload continuation's limit of 60 steps stopped 3 steps short of it
-ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = 120, 360.0
+# ... and at most this many steps (failed ones too) and seconds of Newton matrices, as the continuation estimates
+# them (:func:`~madl.ocp.indirect.branch.newton_matrix_seconds`), whichever comes first. Measured on case 1, two
+# modes per link, linear links at 1.5 kg: from the stall at 3.29e-6 s the extremal turns back at 8.77e-7 s, found at
+# step 63 (252 s of wall time), where the payload continuation's limit of 60 steps stopped 3 steps short of it
+ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = 120, 480.0
 # the last solve's tolerance when it converged and missed the replay (:func:`solve_configured`)
 REPLAY_TOLERANCE_FACTOR = 0.25
 # ... on at most this many times the mesh nodes of the solve that missed (the solver's own limit, 600,000 unknowns,

@@ -159,7 +159,9 @@ class PayloadResult:
     failed_at_kg
         With ``FAILED_SOLVE``: the payload whose solve failed.
     unsolved_below_kg
-        The payloads below ``payload_max_kg`` whose solves failed (with ``PAST_FAILURES``; else empty).
+        Touch bisection with ``past_failures``: the payloads below ``payload_max_kg`` whose solves failed and which
+        the search stepped over, in increasing order (the status is then ``PAST_FAILURES``, or ``FAILED_SOLVE`` /
+        ``BRANCH_END`` when a later failure ended it); else empty.
     nlp_payload_kg
         Feasible criterion: the NLP's own m_p (before the polishing margin).
     """
@@ -176,6 +178,7 @@ class PayloadResult:
     failed_at_kg: float | None = None
     max_jump_kg: float | None = None
     nlp_payload_kg: float | None = None
+    unsolved_below_kg: tuple[float, ...] = ()
 
     @property
     def success(self) -> bool:
@@ -185,13 +188,6 @@ class PayloadResult:
     def solves(self) -> int:
         """Trajectory solves, counting continuation substeps and retries."""
         return sum(a.n_solves for a in self.attempts)
-
-    @property
-    def unsolved_below_kg(self) -> list[float]:
-        """Payloads lighter than the MADL whose solves failed, in increasing order (a search that stepped over them)."""
-        if self.payload_max_kg is None:
-            return []
-        return sorted({a.payload_kg for a in self.attempts if not a.converged and a.payload_kg < self.payload_max_kg})
 
     @property
     def best(self) -> Attempt | None:
@@ -237,7 +233,7 @@ class PayloadResult:
             "start_extremal_payload_max_kg": self.start_extremal_payload_max_kg,
             "extremals_met": sorted({a.extremal.kind.value for a in self.attempts if a.extremal is not None}),
             "failed_at_kg": self.failed_at_kg,
-            "unsolved_below_kg": self.unsolved_below_kg,
+            "unsolved_below_kg": list(self.unsolved_below_kg),
             "max_jump_kg": self.max_jump_kg,
             "nlp_payload_kg": self.nlp_payload_kg,
             "basis_payload_kg": None if self.trajectory is None else self.trajectory.basis_payload_kg,

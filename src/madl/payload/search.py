@@ -113,7 +113,8 @@ def _failure_why(failed: Attempt) -> str:
 
 
 def _neighbours(attempts: list[Attempt], failed: Attempt) -> str:
-    """'; between ... ': the converged payloads nearest below and above ``failed`` and their largest torque ratios."""
+    """'; the converged payloads next to it: ...': those nearest below and above ``failed``, and their largest
+    torque ratios."""
     ok = [a for a in attempts if a.converged]
     below = max((a for a in ok if a.payload_kg < failed.payload_kg), key=lambda a: a.payload_kg, default=None)
     above = min((a for a in ok if a.payload_kg > failed.payload_kg), key=lambda a: a.payload_kg, default=None)
@@ -147,8 +148,8 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
         note = (f"only a lower bound: a trajectory solve failed at {stop.payload_kg:.4g} kg ({stop.status.value}{_failure_why(stop)}), "
                 f"and the largest torque ratio at {best.payload_kg:.4g} kg is only {best.max_torque_ratio:.3f}"
                 + (f"; {note}" if note else ""))
-    unsolved = sorted((a for a in attempts if not a.converged and a.payload_kg < best.payload_kg),
-                      key=lambda a: a.payload_kg)
+    unsolved = sorted({a.payload_kg: a for a in attempts if not a.converged and a.payload_kg < best.payload_kg}.values(),
+                      key=lambda a: a.payload_kg)  # each payload once
     if unsolved:
         if status in (PayloadStatus.BOUND, PayloadStatus.M_MAX):
             status = PayloadStatus.PAST_FAILURES
@@ -164,7 +165,8 @@ def _result(criterion, method, e, attempts, start, note="", max_jump: float | No
            f"{best.binding_actuator} at {best.max_torque_ratio:.3f} of its envelope at t = {best.binding_time_s:.3f} s"
            + (f"; {note}" if note else ""))
     return PayloadResult(best.payload_kg, criterion, method, e, attempts, wall, status, msg, best.trajectory,
-                         failed_at_kg=failed_at, max_jump_kg=max_jump)
+                         failed_at_kg=failed_at, max_jump_kg=max_jump,
+                         unsolved_below_kg=tuple(a.payload_kg for a in unsolved))
 
 
 # the most failed solves a bisection may step over (``past_failures``)
@@ -228,10 +230,10 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
     With ``max_jump`` [kg], payloads farther than that from a converged solve
     are reached by continuation, as in :func:`search_two_stage`.
 
-    ``past_failures``: while bracketing, a payload whose solve fails is stepped over (the next payload is
-    ``max_jump``, or the bracketing step, above it) up to this many times; the search then ends as
-    ``PAST_FAILURES``, not a success, naming them. 0 (the default, the paper's): a failed solve ends the bracket.
-    Failures inside the final bracket still end it.
+    ``past_failures``: up to this many payloads whose solves fail are stepped over. While bracketing, the next
+    payload is then ``max_jump`` (or the bracketing step) above the failed one; inside the bracket, the later trials
+    stay above it. A search that ends on a bound above them ends as ``PAST_FAILURES``, not a success, naming them.
+    0 (the default, the paper's): a failed solve ends the bracket.
     """
     _check(m_min, e, step, m_max, max_jump)
     check_past_failures(past_failures)
@@ -259,20 +261,29 @@ def search_bisection(evaluate: Evaluator, *, m_min: float = 0.5, step: float = 1
         width *= 2
     # a continuation march may have stopped below m: the bracket is the closest allowed/not-allowed pair
     lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
-    while hi.payload_kg - lo.payload_kg > e:
-        a, b = lo.payload_kg, hi.payload_kg
+    # the heaviest failed payload stepped over inside the bracket: trials stay above it (None: none)
+    floor = max((a.payload_kg for a in attempts if not a.converged and lo.payload_kg < a.payload_kg < hi.payload_kg),
+                default=None) if past_failures else None
+    while True:
+        a, b = (lo.payload_kg if floor is None else max(lo.payload_kg, floor)), hi.payload_kg
+        if b - a <= e:
+            break
         ra, rb = lo.max_torque_ratio, hi.max_torque_ratio
-        if hi.converged and np.isfinite(rb) and rb > ra:
+        if a == lo.payload_kg and hi.converged and np.isfinite(rb) and rb > ra:
             m = a + (1.0 - ra) / (rb - ra) * (b - a)
         else:
             m = 0.5 * (a + b)
-        m = min(max(m, a + 0.5 * e), b - 0.5 * e) if b - a > e else 0.5 * (a + b)
+        m = min(max(m, a + 0.5 * e), b - 0.5 * e)
         trial = run(m)
         if trial.allowed:
             lo = trial
+        elif not trial.converged and skips > 0:
+            skips -= 1
+            floor = trial.payload_kg
         else:
             hi = trial
             lo = max((a for a in attempts if a.allowed and a.payload_kg < hi.payload_kg), key=lambda a: a.payload_kg)
+            floor = None if floor is None or floor >= hi.payload_kg else floor
     return _result(Criterion.TOUCH, SearchMethod.BISECTION, e, attempts, start, max_jump=max_jump)
 
 
