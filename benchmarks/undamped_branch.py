@@ -1,0 +1,96 @@
+"""The undamped extremal's largest torque ratio along its branch, payload by payload.
+
+The damping route (``madl.payload.damping``) gives the optimum at the first payload. From there the extremal is
+continued in the payload by pseudo-arclength (``madl.ocp.indirect.branch.probe``), with no damping. At each next
+payload the problem as configured is solved from the branch's point and replayed, and its cost, largest torque
+ratio and binding actuator are printed. With ``--compare-route`` the damping route is also solved at each payload,
+and its cost and ratio are printed beside. Where they agree, the route's attempts lie on the continued extremal.
+
+Measured (docs/case-studies.md, *Undamped at two modes per link*), case 1 with clamped-free modes, nonlinear links,
+two modes per link, 7 min on one core:
+
+    python benchmarks/undamped_branch.py CONFIG_WITH_CLAMPED_FREE 1.5 1.55 1.6 1.65 1.7025 1.75 1.8025 1.85
+
+Not a timing: the figures are the branch's, and the times printed are only for orientation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("config", help="config file or bundled example name")
+    parser.add_argument("payloads", nargs="+", type=float, help="payloads [kg], increasing; the first is reached "
+                        "by the damping route")
+    parser.add_argument("--link-model", default=None, help="rigid, linear or nonlinear (default: the config's)")
+    parser.add_argument("--damping-homotopy", type=float, default=1.2e-4, help="added Kelvin–Voigt β [s] of the route")
+    parser.add_argument("--compare-route", action="store_true", help="also solve each payload by the damping route")
+    args = parser.parse_args(argv)
+
+    from madl.config.schema import LinkModel
+    from madl.errors import InputError, MadlError
+    from madl.model.model import build_model
+    from madl.config.load import load_config
+    from madl.ocp.indirect import IndirectOptions
+    from madl.ocp.indirect.branch import probe
+    from madl.ocp.problem import build_spec
+    from madl.ocp.solve import solve
+    from madl.payload.damping import damped_touch_evaluator
+    from madl.payload.result import Attempt, SeedRoute
+
+    ms = args.payloads
+    if any(b <= a for a, b in zip(ms, ms[1:])) or ms[0] < 0:
+        print(f"error: payloads {ms}: must be >= 0 kg and increasing", file=sys.stderr)
+        return 2
+    try:
+        link_model = None if args.link_model is None else LinkModel(args.link_model)
+    except ValueError:
+        print(f"error: --link-model {args.link_model}: must be rigid, linear or nonlinear", file=sys.stderr)
+        return 2
+    try:
+        spec = build_spec(build_model(load_config(args.config), link_model), impose_bounds=False)
+        options = IndirectOptions()
+        route = damped_touch_evaluator(spec, options, added_kelvin_voigt=args.damping_homotopy)
+        started = time.perf_counter()
+        here = route(ms[0], None)
+    except (MadlError, InputError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+    def show(m: float, how: str, a: Attempt, spent: float, extra: str = "") -> None:
+        print(f"{m:8.4f} kg  {how:<18} J = {a.trajectory.cost:.6f}  ratio {a.max_torque_ratio:.4f} "
+              f"({a.binding_actuator} at {a.binding_time_s:.3f} s){extra}  [{spent:.0f} s]", flush=True)
+
+    if not here.converged:
+        print(f"{ms[0]:8.4f} kg  the damping route failed: {here.trajectory.message}", file=sys.stderr)
+        return 1
+    show(ms[0], "damping route", here, time.perf_counter() - started)
+    base = spec.with_bounds(False)
+    for m_from, m_to in zip(ms, ms[1:]):
+        started = time.perf_counter()
+        point, end, branch = probe(base.with_payload(m_from), options, here.trajectory, m_to, first_step_kg=1 / 64)
+        if point is None:
+            print(f"{m_to:8.4f} kg  the branch ends before it: {end.message}", file=sys.stderr)
+            return 1
+        traj = solve(base.with_payload(m_to), options, guess=branch.guess_at(point, like=here.trajectory),
+                     raise_on_failure=False)
+        here = Attempt.of(m_to, traj, SeedRoute.ARCLENGTH, model=spec.model)
+        if not here.converged:
+            print(f"{m_to:8.4f} kg  the solve on the branch failed ({traj.status.value}): {traj.message}",
+                  file=sys.stderr)
+            return 1
+        extra = ""
+        if args.compare_route:
+            other = route(m_to, None)
+            extra = (f"; route: J = {other.trajectory.cost:.6f}, ratio {other.max_torque_ratio:.4f}" if other.converged
+                     else f"; route failed ({other.status.value})")
+        show(m_to, f"arclength ({len(branch.points)} pts)", here, time.perf_counter() - started, extra)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
