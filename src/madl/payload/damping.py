@@ -135,11 +135,11 @@ def _follow_to_zero(spec, options, twin, last: Trajectory, beta: float, failed: 
         return f"an added β = {beta * (1.0 - mu):.3g} s"
 
     started = time.perf_counter()
-    payload = spec.payload
-    twin_spec = dataclasses.replace(spec, model=twin.with_added_damping(beta), _cache={})
+    damped = twin.with_added_damping(beta)
     try:
-        branch = HomotopyBranch(twin_spec, options, last, twin.with_added_damping(beta).parameters(payload),
-                                twin.parameters(payload), describe=at, parameter="β", beyond="with less damping")
+        branch = HomotopyBranch(dataclasses.replace(spec, model=damped, _cache={}), options, last,
+                                damped.parameters(spec.payload), twin.parameters(spec.payload), describe=at,
+                                parameter="β", beyond="with less damping")
     except RuntimeError as exc:
         point, end, why = None, None, f"pseudo-arclength does not start ({exc})"
     else:

@@ -432,7 +432,8 @@ class HomotopyBranch(PayloadBranch):
         self._p_from = np.asarray(p_from, dtype=float)
         self._p_to = np.asarray(p_to, dtype=float)
         if self._p_from.shape != self._p_to.shape or not (np.all(np.isfinite(self._p_from)) and np.all(np.isfinite(self._p_to))):
-            raise ValueError("HomotopyBranch: p_from and p_to must be finite parameter vectors of one shape")
+            raise ValueError(f"HomotopyBranch: p_from and p_to must be finite parameter vectors of one shape (shapes "
+                             f"{self._p_from.shape} and {self._p_to.shape})")
         self._describe = describe
         super().__init__(spec, options, start)
 
@@ -544,9 +545,9 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
     first = branch.points[0]  # its tangent points to larger values of the parameter (PayloadBranch orients it so)
     if target <= first.m:
         raise ValueError(f"probe: target {branch.describe(target)} must be above the start's {branch.describe(first.m)}")
-    target_kg, first_step_kg, at = target, first_step, branch.describe
+    target_kg, at = target, branch.describe  # (a payload for a PayloadBranch, μ for a HomotopyBranch)
     sigma0 = branch.sigma_min(first)
-    ds = abs(first_step_kg)
+    ds = abs(first_step)
     steps = 0
     why = ""
     per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
