@@ -1,7 +1,9 @@
 """The undamped extremal's largest torque ratio along its branch, payload by payload.
 
-The damping route (``madl.payload.damping``) gives the optimum at the first payload. From there the extremal is
-continued in the payload by pseudo-arclength (``madl.ocp.indirect.branch.probe``), with no damping. At each next
+The damping route (``madl.payload.damping``) gives the optimum at the first payload (or, with ``--start default``,
+the ordinary solve from the default seed). From there the extremal is continued in the payload by pseudo-arclength
+(``madl.ocp.indirect.branch.probe``, or :class:`~madl.ocp.indirect.branch.LighterBranch` when the payloads
+decrease), with no damping. At each next
 payload the problem as configured is solved from the branch's point and replayed, and its cost, largest torque
 ratio and binding actuator are printed. With ``--compare-route`` the damping route is also solved at each payload,
 and its cost and ratio are printed beside. Where they agree, the route's attempts lie on the continued extremal.
@@ -10,6 +12,10 @@ Measured (docs/case-studies.md, *Undamped at two modes per link*), case 1 with c
 two modes per link, 7 min on one core:
 
     python benchmarks/undamped_branch.py CONFIG_WITH_CLAMPED_FREE 1.5 1.55 1.6 1.65 1.7025 1.75 1.8025 1.85
+
+and where the bundled config's 1.5 kg extremal begins (it turns back on the way down to 1.0 kg):
+
+    python benchmarks/undamped_branch.py paper-case1 1.5 1.0 --start default
 
 Not a timing: the figures are the branch's, and the times printed are only for orientation.
 """
@@ -24,10 +30,15 @@ import time
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("config", help="config file or bundled example name")
-    parser.add_argument("payloads", nargs="+", type=float, help="payloads [kg], increasing; the first is reached "
-                        "by the damping route")
+    parser.add_argument("payloads", nargs="+", type=float, help="payloads [kg], increasing or decreasing; the "
+                        "first is reached by the damping route (or --start default)")
+    parser.add_argument("--start", choices=("route", "default"), default="route",
+                        help="how the first payload is solved: the damping route, or the default seed")
     parser.add_argument("--link-model", default=None, help="rigid, linear or nonlinear (default: the config's)")
     parser.add_argument("--damping-homotopy", type=float, default=1.2e-4, help="added Kelvin–Voigt β [s] of the route")
+    parser.add_argument("--max-steps", type=int, default=60, help="arclength steps of each continuation (probe's 60)")
+    parser.add_argument("--budget-s", type=float, default=180.0,
+                        help="Newton-matrix seconds of each continuation, by the reference machine's count (probe's 180)")
     parser.add_argument("--compare-route", action="store_true", help="also solve each payload by the damping route")
     args = parser.parse_args(argv)
 
@@ -36,15 +47,19 @@ def main(argv=None) -> int:
     from madl.model.model import build_model
     from madl.config.load import load_config
     from madl.ocp.indirect import IndirectOptions
-    from madl.ocp.indirect.branch import probe
+    from madl.ocp.indirect.branch import LighterBranch, follow_branch, probe
     from madl.ocp.problem import build_spec
     from madl.ocp.solve import solve
     from madl.payload.damping import damped_touch_evaluator
     from madl.payload.result import Attempt, SeedRoute
 
     ms = args.payloads
-    if any(b <= a for a, b in zip(ms, ms[1:])) or ms[0] < 0:
-        print(f"error: payloads {ms}: must be >= 0 kg and increasing", file=sys.stderr)
+    if args.max_steps < 1 or not args.budget_s > 0:
+        print(f"error: --max-steps {args.max_steps}, --budget-s {args.budget_s}: must be >= 1 and > 0", file=sys.stderr)
+        return 2
+    up = all(b > a for a, b in zip(ms, ms[1:]))
+    if not (up or all(b < a for a, b in zip(ms, ms[1:]))) or min(ms) <= 0:
+        print(f"error: payloads {ms}: must be > 0 kg, and increasing or decreasing", file=sys.stderr)
         return 2
     try:
         link_model = None if args.link_model is None else LinkModel(args.link_model)
@@ -56,7 +71,11 @@ def main(argv=None) -> int:
         options = IndirectOptions()
         route = damped_touch_evaluator(spec, options, added_kelvin_voigt=args.damping_homotopy)
         started = time.perf_counter()
-        here = route(ms[0], None)
+        if args.start == "route":
+            here = route(ms[0], None)
+        else:
+            first = solve(spec.with_payload(ms[0]), options, raise_on_failure=False)
+            here = Attempt.of(ms[0], first, SeedRoute.DEFAULT, model=spec.model)
     except (MadlError, InputError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -66,13 +85,24 @@ def main(argv=None) -> int:
               f"({a.binding_actuator} at {a.binding_time_s:.3f} s){extra}  [{spent:.0f} s]", flush=True)
 
     if not here.converged:
-        print(f"{ms[0]:8.4f} kg  the damping route failed: {here.trajectory.message}", file=sys.stderr)
+        how = "the damping route" if args.start == "route" else "the solve from the default seed"
+        print(f"{ms[0]:8.4f} kg  {how} failed: {here.trajectory.message}", file=sys.stderr)
         return 1
-    show(ms[0], "damping route", here, time.perf_counter() - started)
+    show(ms[0], "damping route" if args.start == "route" else "default seed", here, time.perf_counter() - started)
     base = spec.with_bounds(False)
     for m_from, m_to in zip(ms, ms[1:]):
         started = time.perf_counter()
-        point, end, branch = probe(base.with_payload(m_from), options, here.trajectory, m_to, first_step_kg=1 / 64)
+        if up:
+            point, end, branch = probe(base.with_payload(m_from), options, here.trajectory, m_to, first_step_kg=1 / 64,
+                                       max_steps=args.max_steps, budget_s=args.budget_s)
+        else:  # the payload shed, m_from - m, is the value continued
+            try:
+                branch = LighterBranch(base.with_payload(m_from), options, here.trajectory)
+            except RuntimeError as exc:
+                print(f"{m_to:8.4f} kg  the continuation does not start: {exc}", file=sys.stderr)
+                return 1
+            point, end, branch = follow_branch(branch, m_from - m_to, first_step=1 / 64, max_steps=args.max_steps,
+                                               budget_s=args.budget_s)
         if point is None:
             print(f"{m_to:8.4f} kg  the branch ends before it: {end.message}", file=sys.stderr)
             return 1

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from madl.ocp.indirect import IndirectOptions
-from madl.ocp.indirect.branch import BranchEndKind, probe
+from madl.ocp.indirect.branch import BranchEndKind, LighterBranch, follow_branch, probe
 from madl.ocp.result import SolveStatus
 from madl.ocp.solve import solve
 from madl.payload.result import PayloadStatus, SeedRoute
@@ -80,6 +80,26 @@ def test_a_probe_that_does_not_meet_a_fold_lands_on_the_payload(near_the_fold):
     assert direct.success
     np.testing.assert_allclose(point.y[:, 0], np.concatenate([direct.x[:, 0], direct.lam[:, 0]]), rtol=1e-3,
                                atol=1e-3)
+
+
+def test_the_lighter_branch_lands_where_natural_continuation_from_below_converges(near_the_fold):
+    spec, traj = near_the_fold  # converged at 1.25 kg, reached from 0.5 kg through 1.0 kg
+    branch = LighterBranch(spec.with_payload(1.25), OPTIONS, traj)
+    assert branch.describe(0.25) == "1 kg" and branch.payload_at(0.25) == 1.0
+    point, end, _ = follow_branch(branch, 0.25, first_step=0.05)  # 0.25 kg shed: down to 1.0 kg
+    assert end is None and point is not None and point.m == 0.25
+    assert point.tau_m > 0  # still heading to lighter payloads: no fold on the way
+    s = spec.with_payload(1.0)
+    on_branch = solve(s, OPTIONS, guess=branch.guess_at(point, like=traj))
+    # the second method: the ordinary solver at 1.0 kg, warm-started from 0.5 kg (not from the branch)
+    from_below = solve(s, OPTIONS, guess=solve(spec.with_payload(0.5), OPTIONS))
+    assert on_branch.success and from_below.success
+    assert abs(on_branch.cost - from_below.cost) < 1e-7 * from_below.cost
+    lam_scale = np.max(np.abs(from_below.lam[:, 0]))
+    assert np.max(np.abs(on_branch.lam[:, 0] - from_below.lam[:, 0])) < 1e-4 * lam_scale
+    # and the branch's own point is that solution before any re-solve (its parameters are the 1.0 kg ones): the
+    # initial costates agree (a branch at the wrong payload lands elsewhere, and the re-solve above would hide it)
+    assert np.max(np.abs(point.y[s.layout.nx :, 0] - from_below.lam[:, 0])) < 1e-4 * lam_scale
 
 
 def test_a_probe_s_outcome_does_not_depend_on_the_clock(near_the_fold, monkeypatch):

@@ -46,7 +46,7 @@ from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_r
 from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix, newton_matrix_seconds
 from scipy.interpolate import CubicHermiteSpline
 
-__all__ = ["BranchPoint", "PayloadBranch", "HomotopyBranch", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "smallest_singular_value", "THETA",
+__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "smallest_singular_value", "THETA",
            "tangent_guess", "tangent_predictor", "TangentPredictors"]
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
@@ -407,6 +407,36 @@ class PayloadBranch:
                          message="converged by pseudo-arclength continuation", success=True,
                          niter=point.corrector_iterations, rms_residuals=res,
                          stats={"residual_max": float(np.max(res))})
+
+
+class LighterBranch(PayloadBranch):
+    """The branch of one extremal of ``spec``'s TPBVP towards lighter payloads, from the start's payload m₀.
+
+    The value continued is the payload shed, s = m₀ − m ≥ 0 (``m`` of a :class:`BranchPoint` and of
+    :func:`follow_branch`'s :class:`BranchEnd` is s; ``describe(s)`` gives the payload m₀ − s). Each point solves the
+    problem at the payload m₀ − s itself, its parameters p(m₀ − s) as a :class:`PayloadBranch`'s, so a fold located
+    here is a fold of the payload branch. Where a heavier start's extremal is followed down to a payload whose own
+    solve failed, say, or to see where that extremal begins.
+    """
+
+    beyond = "at lighter payloads"
+
+    def __init__(self, spec, options, start):
+        self._m0 = float(spec.payload[0])
+        super().__init__(spec, options, start)
+
+    def _start_value(self) -> float:
+        return 0.0
+
+    def describe(self, value: float) -> str:
+        return f"{self._m0 - value:.5g} kg"
+
+    def payload_at(self, value: float) -> float:
+        """The payload [kg] at the value ``value`` of the payload shed."""
+        return self._m0 - float(value)
+
+    def _p(self, s: float) -> np.ndarray:
+        return super()._p(self._m0 - s)
 
 
 class HomotopyBranch(PayloadBranch):
