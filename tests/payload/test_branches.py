@@ -120,6 +120,30 @@ def test_a_probe_s_outcome_does_not_depend_on_the_clock(near_the_fold, monkeypat
     assert "Newton matrices, a budget of 1e-12 s" in end.message, end.message
 
 
+def test_a_stall_says_which_limit_ended_it(near_the_fold, monkeypatch):
+    """The step halved below its minimum, or the steps spent, each named; a failure recovered from is not the cause."""
+    from madl.ocp.indirect.branch import PayloadBranch
+
+    spec, traj = near_the_fold
+    monkeypatch.setattr(PayloadBranch, "step", lambda self, ds: (None, "the corrector ran away"))
+    _, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=0.05, min_step=0.01)
+    assert end.kind is BranchEndKind.STALLED
+    assert "the arclength step fell below 0.01; the corrector ran away" in end.message, end.message
+    monkeypatch.undo()
+    failed = []
+    real = PayloadBranch.step
+
+    def every_other(self, ds):  # converges, fails, converges, fails: the steps run out, the last one failed
+        failed.append(bool(failed) and not failed[-1])
+        return (None, "the corrector ran away") if failed[-1] else real(self, ds)
+
+    monkeypatch.setattr(PayloadBranch, "step", every_other)
+    _, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=1e-3, max_steps=4)
+    assert end.kind is BranchEndKind.STALLED and end.steps == 4 and failed == [False, True, False, True]
+    assert "(4 steps, the most allowed; its last step failed: the corrector ran away; smallest" in end.message, \
+        end.message
+
+
 @pytest.mark.slow
 def test_the_touch_search_passes_the_fold_and_ends_on_a_bound():
     spec = _spec(bounds=True)
