@@ -13,9 +13,10 @@ two modes per link, 7 min on one core:
 
     python benchmarks/undamped_branch.py CONFIG_WITH_CLAMPED_FREE 1.5 1.55 1.6 1.65 1.7025 1.75 1.8025 1.85
 
-and where the bundled config's 1.5 kg extremal begins (it turns back on the way down to 1.0 kg):
+and the bundled config's 1.5 kg extremal followed down towards 1.0 kg (it stalls at 1.269 kg on a steep
+stretch, not at a fold; 11 min):
 
-    python benchmarks/undamped_branch.py paper-case1 1.5 1.0 --start default
+    python benchmarks/undamped_branch.py paper-case1 1.5 1.0 --start default --max-steps 120 --budget-s 1000
 
 Not a timing: the figures are the branch's, and the times printed are only for orientation.
 """
@@ -58,8 +59,8 @@ def main(argv=None) -> int:
         print(f"error: --max-steps {args.max_steps}, --budget-s {args.budget_s}: must be >= 1 and > 0", file=sys.stderr)
         return 2
     up = all(b > a for a, b in zip(ms, ms[1:]))
-    if not (up or all(b < a for a, b in zip(ms, ms[1:]))) or min(ms) <= 0:
-        print(f"error: payloads {ms}: must be > 0 kg, and increasing or decreasing", file=sys.stderr)
+    if not (up or all(b < a for a, b in zip(ms, ms[1:]))) or min(ms) < 0 or (not up and ms[-1] <= 0):
+        print(f"error: payloads {ms}: must be increasing from >= 0 kg, or decreasing to > 0 kg", file=sys.stderr)
         return 2
     try:
         link_model = None if args.link_model is None else LinkModel(args.link_model)

@@ -97,6 +97,8 @@ def test_the_lighter_branch_lands_where_natural_continuation_from_below_converge
     assert abs(on_branch.cost - from_below.cost) < 1e-7 * from_below.cost
     lam_scale = np.max(np.abs(from_below.lam[:, 0]))
     assert np.max(np.abs(on_branch.lam[:, 0] - from_below.lam[:, 0])) < 1e-4 * lam_scale
+    with pytest.raises(ValueError, match="target 1.5 kg must be below the start's 1.25 kg"):
+        follow_branch(LighterBranch(spec.with_payload(1.25), OPTIONS, traj), -0.25, first_step=0.05)
     # and the branch's own point is that solution before any re-solve (its parameters are the 1.0 kg ones): the
     # initial costates agree (a branch at the wrong payload lands elsewhere, and the re-solve above would hide it)
     assert np.max(np.abs(point.y[s.layout.nx :, 0] - from_below.lam[:, 0])) < 1e-4 * lam_scale
@@ -120,6 +122,15 @@ def test_a_probe_s_outcome_does_not_depend_on_the_clock(near_the_fold, monkeypat
     assert "Newton matrices, a budget of 1e-12 s" in end.message, end.message
 
 
+def test_a_lighter_branch_stepping_past_zero_payload_fails_the_step_and_goes_on(near_the_fold):
+    """A predictor past m = 0 (the payload shed above the start's) is a failed step, shortened, not an error."""
+    spec, traj = near_the_fold
+    branch = LighterBranch(spec.with_payload(1.25), OPTIONS, traj)
+    assert branch.step(2.0) == (None, "the branch reaches no payload (at 1.25 kg it heads below 0 kg)")
+    point, end, _ = follow_branch(branch, 1.0, first_step=2.0)  # down to 0.25 kg, from a first step of 2 kg
+    assert end is None and branch.payload_at(point.m) == 0.25
+
+
 def test_a_stall_says_which_limit_ended_it(near_the_fold, monkeypatch):
     """The step halved below its minimum, or the steps spent, each named; a failure recovered from is not the cause."""
     from madl.ocp.indirect.branch import PayloadBranch
@@ -141,6 +152,11 @@ def test_a_stall_says_which_limit_ended_it(near_the_fold, monkeypatch):
     _, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=1e-3, max_steps=4)
     assert end.kind is BranchEndKind.STALLED and end.steps == 4 and failed == [False, True, False, True]
     assert "(4 steps, the most allowed; its last step failed: the corrector ran away; smallest" in end.message, \
+        end.message
+    failed.clear()
+    failed.append(False)  # now fails, converges, fails, converges: a failure recovered from is not the cause
+    _, end, _ = probe(spec.with_payload(1.25), OPTIONS, traj, 1.3, first_step_kg=1e-3, max_steps=4)
+    assert failed == [False, True, False, True, False] and "(4 steps, the most allowed; smallest" in end.message, \
         end.message
 
 

@@ -165,9 +165,19 @@ class PayloadBranch:
     def _start_value(self) -> float:
         return float(self.spec.payload[0])
 
+    #: where the target of :func:`follow_branch` lies from the start's value, for messages
+    ahead = "above"
+
     def describe(self, value: float) -> str:
         """A value of the continued parameter, for messages."""
         return f"{value:.5g} kg"
+
+    def _admissible(self, value: float) -> bool:
+        """Whether the continued parameter may take ``value`` (a payload, μ: not below 0)."""
+        return value >= 0.0
+
+    def _out_of_range(self, last: float) -> str:
+        return f"the branch reaches the parameter's 0 (at {self.describe(last)} it heads below)"
 
     # ------------------------------------------------------------------ pieces
     def _pack(self, y, nu):
@@ -236,7 +246,8 @@ class PayloadBranch:
         return _Bordered(self._factorized(z, m), r_m, row_z, row_m)
 
     def _tangent(self, z, m, previous):
-        """The unit tangent at (z, m), oriented like ``previous`` (or towards heavier payloads at the start).
+        """The unit tangent at (z, m), oriented like ``previous`` (or towards larger values of the parameter, e.g.
+        heavier payloads, at the start).
 
         Where J is regular the tangent is along (−J⁻¹R_m, 1); the factorisation and J⁻¹R_m are kept for the
         next corrector, bordered with the new tangent.
@@ -310,8 +321,8 @@ class PayloadBranch:
         last = self.points[-1]
         z0 = self._pack(last.y, last.nu)
         z, m = z0 + ds * last.tau_z, last.m + ds * last.tau_m
-        if m < 0.0:
-            return None, f"the branch reaches the parameter's 0 (at {self.describe(last.m)} it heads below)"
+        if not self._admissible(m):
+            return None, self._out_of_range(last.m)
         # the bordered matrix of the last point's tangent, refreshed when the corrector struggles
         if self._lu is None:  # (a factorisation failed after the last point's: its own, again)
             self._tangent(z0, last.m, (last.tau_z, last.tau_m))
@@ -342,7 +353,7 @@ class PayloadBranch:
                 break
             prev_cost, best = cost, cost if best is None else min(best, cost)
             z, m = z - delta[:-1], m - float(delta[-1])
-            if not (np.isfinite(m) and m >= 0.0 and abs(m - last.m) <= 4.0 * abs(ds) + 1e-9):
+            if not (np.isfinite(m) and self._admissible(m) and abs(m - last.m) <= 4.0 * abs(ds) + 1e-9):
                 # the corrector left the step's neighbourhood (measured: a diverging corrector reached −698 kg)
                 self.stats["time_s"] += time.perf_counter() - start
                 return None, f"the corrector left the step's neighbourhood (at {self.describe(m)})"
@@ -437,6 +448,16 @@ class LighterBranch(PayloadBranch):
 
     def _p(self, s: float) -> np.ndarray:
         return super()._p(self._m0 - s)
+
+    # the ahead/range hooks: any payload shed (a negative one is heavier than the start) while the payload stays
+    # positive, with room for the forward difference of the payload derivative (``_r_m``: s + 1e-5·max(1, |s|))
+    ahead = "below"
+
+    def _admissible(self, value: float) -> bool:
+        return self._m0 - value >= 2e-5 * max(1.0, abs(value))
+
+    def _out_of_range(self, last: float) -> str:
+        return f"the branch reaches no payload (at {self.describe(last)} it heads below 0 kg)"
 
 
 class HomotopyBranch(PayloadBranch):
@@ -574,7 +595,8 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
     started = time.perf_counter() if started is None else started
     first = branch.points[0]  # its tangent points to larger values of the parameter (PayloadBranch orients it so)
     if target <= first.m:
-        raise ValueError(f"probe: target {branch.describe(target)} must be above the start's {branch.describe(first.m)}")
+        raise ValueError(f"probe: target {branch.describe(target)} must be {branch.ahead} the start's "
+                         f"{branch.describe(first.m)}")
     target_kg, at = target, branch.describe  # (a payload for a PayloadBranch, μ for a HomotopyBranch)
     sigma0 = branch.sigma_min(first)
     ds = abs(first_step)
@@ -590,7 +612,6 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
                 shortest = True
                 break
             continue
-        why = ""  # (a failure the step after it recovered from is not why the continuation ends)
         if point.m >= target_kg and point.tau_m > 0:
             landed = branch.land(target_kg)
             if landed is not None:
