@@ -13,10 +13,10 @@ two modes per link, 7 min on one core:
 
     python benchmarks/undamped_branch.py CONFIG_WITH_CLAMPED_FREE 1.5 1.55 1.6 1.65 1.7025 1.75 1.8025 1.85
 
-and the bundled config's 1.5 kg extremal followed down towards 1.0 kg (it stalls at 1.269 kg on a steep
-stretch, its 120 steps spent, not at a fold; 8-11 min):
+and the bundled config's 1.5 kg extremal followed down towards 1.0 kg (it turns back at a fold at 1.2684 kg;
+8 min; with --max-steps 120 the steps run out at 1.269 kg, just short of the turn):
 
-    python benchmarks/undamped_branch.py paper-case1 1.5 1.0 --start default --max-steps 120 --budget-s 1000
+    python benchmarks/undamped_branch.py paper-case1 1.5 1.0 --start default --max-steps 400 --budget-s 5000
 
 Not a timing: the figures are the branch's, and the times printed are only for orientation.
 """
