@@ -70,7 +70,9 @@ def main(argv=None) -> int:
     try:
         spec = build_spec(build_model(load_config(args.config), link_model), impose_bounds=False)
         options = IndirectOptions()
-        route = damped_touch_evaluator(spec, options, added_kelvin_voigt=args.damping_homotopy)
+        # (built only where it is used: the damped twin is a model of its own)
+        route = (damped_touch_evaluator(spec, options, added_kelvin_voigt=args.damping_homotopy)
+                 if args.start == "route" or args.compare_route else None)
         started = time.perf_counter()
         if args.start == "route":
             here = route(ms[0], None)
@@ -124,4 +126,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # Ctrl-C: stop without a traceback
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -601,7 +601,7 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
     sigma0 = branch.sigma_min(first)
     ds = abs(first_step)
     steps = 0
-    why, shortest = "", False
+    why, ended = "", None  # ended: why the loop stopped before its steps or budget ran out
     per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
     while steps < max_steps and branch.stats["factorizations"] * per_matrix < budget_s:
         steps += 1
@@ -609,14 +609,14 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
         if point is None:
             ds *= 0.5
             if ds < min_step:
-                shortest = True
+                ended = f"the arclength step fell below {min_step:g}; {why}"
                 break
             continue
         if point.m >= target_kg and point.tau_m > 0:
             landed = branch.land(target_kg)
             if landed is not None:
                 return landed, None, branch
-            why, shortest = f"the branch passes {at(target_kg)} but Newton does not land on it", None
+            ended = f"the branch passes {at(target_kg)} but Newton does not land on it"
             break
         if vertical_tau_m is not None and 0 <= point.tau_m <= vertical_tau_m:  # at the turn itself
             sig = branch.sigma_min(point)
@@ -637,20 +637,14 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
                 f"{at(first.m)}): it does not exist {branch.beyond}"), branch
         ds *= 1.3
     last = branch.points[-1]
-    if shortest is None:  # it passed the target
-        spent = why
-    elif shortest:
-        spent = f"the arclength step fell below {min_step:g}; {why}"
-    else:
-        spent = (f"{steps} steps, the most allowed" if steps >= max_steps else
+    if ended is None:  # its steps or its budget ran out
+        ended = (f"{steps} steps, the most allowed" if steps >= max_steps else
                  f"{branch.stats['factorizations']} Newton matrices, a budget of {budget_s:g} s at {per_matrix:.2g} s "
-                 f"each")
-        if why:
-            spent += f"; its last step failed: {why}"
+                 f"each") + (f"; its last step failed: {why}" if why else "")
     sig = branch.sigma_min(last)
     return None, BranchEnd(
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
-        f"the arclength continuation stalls at {at(last.m)} ({spent}; smallest "
+        f"the arclength continuation stalls at {at(last.m)} ({ended}; smallest "
         f"singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at {at(first.m)})"), branch
 
 
