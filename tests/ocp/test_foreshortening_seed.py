@@ -7,6 +7,8 @@ so it cannot be the check there: docs/case-studies.md.)
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -47,3 +49,49 @@ def test_the_foreshortening_seed_is_for_linear_links_only():
 
     with pytest.raises(InputError, match="seed = foreshortening-homotopy.*links are nonlinear"):
         solve(_spec(LinkModel.NONLINEAR), IndirectOptions(seed=Seed.FORESHORTENING))
+
+
+def test_where_the_lambda_steps_stall_pseudo_arclength_reaches_the_default_seed_s_optimum(monkeypatch):
+    """The steps in λ made to stall early (the smallest step raised to 0.3, so the first failed step ends them):
+    the continuation from there by pseudo-arclength in λ must still reach λ = 0 and, through the linear links' own
+    solve, the optimum of the second method, the default seed."""
+    from madl.config.schema import LinkModel
+    from madl.ocp.indirect import homotopy
+
+    monkeypatch.setattr(homotopy, "MIN_STEP", 0.3)
+    spec = _spec(LinkModel.LINEAR)
+    direct = solve(spec, IndirectOptions())
+    traj = solve(spec, IndirectOptions(seed=Seed.FORESHORTENING))
+    assert traj.success
+    steps = traj.solver_stats["foreshortening_steps"]
+    assert any(s.startswith("pseudo-arclength from") for s in steps), steps
+    # the natural steps did stall (else this test would not test the branch)
+    assert any(s[0].isdigit() and not s.endswith("success") for s in steps), steps
+    branch = traj.solver_stats["foreshortening_branch"]
+    assert branch["kind"] == "reached" and branch["foreshortening"] == 0.0 and branch["points"] >= 2
+    assert traj.solver_stats["foreshortening_reached"] == 0
+    # the same tolerances as above: one BVP's solution on two meshes
+    assert traj.cost == pytest.approx(direct.cost, rel=1e-6)
+    np.testing.assert_allclose(traj.max_torque_ratio, direct.max_torque_ratio, rtol=1e-5, atol=0)
+
+
+def test_the_branch_s_point_at_lambda_zero_is_the_linear_links_optimum():
+    """The branch's own end point (before any linear solve) against the default seed's linear optimum: a point of
+    the λ = 0 problem is a solution of the linear links' BVP, so its states agree with that optimum to the
+    collocation tolerance, not just nearby (the nonlinear optimum, λ = 1, is further away than that)."""
+    from madl.config.schema import LinkModel
+    from madl.ocp.indirect import homotopy
+
+    spec = _spec(LinkModel.LINEAR)
+    twin = spec.model.rederived(link_model=LinkModel.NONLINEAR)
+    nonlinear = solve(dataclasses.replace(spec, model=twin, _cache={}), IndirectOptions())
+    linear = solve(spec, IndirectOptions())
+    guess, reached, why, stats = homotopy._follow_to_zero(spec, IndirectOptions(), twin, nonlinear, 1.0)
+    assert reached == 0.0 and why == "" and stats["kind"] == "reached", why
+
+    def gap(traj):
+        return max(np.max(np.abs(np.interp(linear.t, traj.t, traj.x[k]) - linear.x[k])) for k in range(linear.x.shape[0]))
+
+    # measured: 2.6e-3 against 0.65 for the nonlinear optimum (states of mixed units, the two meshes' nodes
+    # interpolated linearly, which is most of the 2.6e-3 in the fast flexural states)
+    assert gap(guess) < 0.01 * gap(nonlinear), (gap(guess), gap(nonlinear))

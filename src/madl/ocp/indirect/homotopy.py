@@ -6,7 +6,9 @@ The nonlinear links without their foreshortening are the linear links: scaling t
 but does for nonlinear ones (measured on paper case 1, three modes per link, bending damped:
 docs/case-studies.md, *Damping*), :data:`Seed.FORESHORTENING <madl.ocp.indirect.solver.Seed>` solves the
 nonlinear links from the default seed, continues that optimum in λ from 1 to 0 (the same derivation and
-compiled functions throughout: λ is in p), and starts the linear model's own solve from the last one.
+compiled functions throughout: λ is in p), and starts the linear model's own solve from the last one. Where
+those steps stall, the last optimum is continued by pseudo-arclength in λ (a
+:class:`~madl.ocp.indirect.branch.HomotopyBranch`) through a steep stretch to λ = 0, or to a located fold.
 
 Each step is a solve of a real model (the nonlinear links with their foreshortening scaled), judged and
 replayed as any other; none is reported as the answer. The steps, and where the route stopped, go into
@@ -16,6 +18,7 @@ the final trajectory's message and ``solver_stats["foreshortening_steps"]``.
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import Callable
 
 from madl.config.schema import LinkModel
@@ -23,20 +26,27 @@ from madl.errors import InputError
 from madl.ocp.problem import OcpSpec
 from madl.ocp.result import SolveStatus, Trajectory
 
-__all__ = ["solve_by_foreshortening", "FIRST_STEP", "MIN_STEP"]
+__all__ = ["solve_by_foreshortening", "FIRST_STEP", "MIN_STEP", "ARCLENGTH_STEPS", "ARCLENGTH_BUDGET_S"]
 
 # the steps in λ: halved after a failure, doubled after two successes (at most MAX_STEP). Measured on case 1,
 # three modes per link, damped, 0.5 kg (docs/case-studies.md): steps of 0.25 converged from 1 to 0.5, and
 # the basin narrows towards λ = 0 (0.125 -> 0 failed, 0.0625 -> 0.031 -> 0 converged)
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.25, 0.5, 1.0 / 64
+# where those steps stall, pseudo-arclength in μ = 1 − λ/λ_stalled takes over (:func:`_follow_to_zero`), its first
+# step this, with at most this many steps (failed ones too) and seconds of Newton matrices as the continuation
+# counts them (:func:`~madl.ocp.indirect.branch.newton_matrix_seconds`), whichever comes first. Measured on case 1,
+# two modes per link, undamped, 1.5 kg, from λ = 1 (arclength throughout): 200 steps (142 converged) reached
+# λ = 0.386, the steps shrinking to about 0.005 in μ with the tangent's μ component still 0.997: no fold there
+FIRST_ARCLENGTH_STEP, ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = 0.05, 120, 480.0
 
 def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], None] | None = None) -> Trajectory:
     """Solve the linear-links ``spec`` from the nonlinear links' optimum continued to λ = 0 (see the module).
 
     ``options`` are the :class:`~madl.ocp.indirect.IndirectOptions` of the final solve; each step uses
     them with the default seed. If the nonlinear links' solve fails, so does this one (its message says
-    so). If a step fails at the smallest step ``MIN_STEP``, the linear solve starts from the last
-    converged λ instead, and the message names that λ.
+    so). If a step fails at the smallest step ``MIN_STEP``, pseudo-arclength in λ goes on from the last
+    converged λ (:func:`_follow_to_zero`); where it does not reach 0, the linear solve starts from its furthest
+    point, and the message names that λ and why the branch ended.
     """
     from madl.ocp.indirect.solver import Seed, solve_indirect
 
@@ -81,10 +91,57 @@ def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], No
         step, streak = step / 2, 0
         if step < MIN_STEP:
             break
-    note = "" if scale == 0.0 else f" (stopped at λ = {scale:g}: a step of {2 * step:g} failed)"
+    note, end_stats = "", {}
+    if scale > 0.0:
+        say(f"foreshortening homotopy: pseudo-arclength in λ from {scale:g}")
+        good, reached, why, end_stats = _follow_to_zero(spec, step_options, twin, good, scale)
+        spent += end_stats.pop("time_s")
+        steps.append(f"pseudo-arclength from {scale:g} to {reached:.3g} ({end_stats['points']} points)")
+        note = "" if reached == 0.0 else (f" (the steps stalled at λ = {scale:g}, a step of {2 * step:g} failed; "
+                                          f"pseudo-arclength from there: {why})")
+        scale = reached
     say("foreshortening homotopy: the linear links from its last solution")
     final = solve_indirect(spec, dataclasses.replace(options, seed=Seed.DIRECT), guess=good, raise_on_failure=False)
     return dataclasses.replace(
         final, message=f"{final.message}, reached by a {text()}{note}", solve_time_s=spent + final.solve_time_s,
         iterations=iterations + final.iterations,
-        solver_stats={**final.solver_stats, "foreshortening_steps": steps, "foreshortening_reached": scale})
+        solver_stats={**final.solver_stats, "foreshortening_steps": steps, "foreshortening_reached": scale,
+                      **({"foreshortening_branch": end_stats} if end_stats else {})})
+
+
+def _follow_to_zero(spec, options, twin, last: Trajectory, scale: float):
+    """Where the λ steps stall at ``scale``: pseudo-arclength from ``last`` (the optimum of ``twin`` with its
+    foreshortening × ``scale``) towards λ = 0.
+
+    Returns (start, λ reached, why, stats): the guess for the linear links' solve (the branch's point at λ = 0, or
+    ``last`` where it did not get there), the λ it stands for, why the branch ended ("" where it reached 0) and
+    the end's record (kind ``reached``, ``fold`` or ``stalled``, λ, σ_min there and at the start, steps, points,
+    time).
+    """
+    from madl.ocp.indirect.branch import HomotopyBranch, follow_branch
+
+    started = time.perf_counter()
+    model = twin.with_foreshortening(scale)
+    pay = spec.payload
+
+    def at(mu: float) -> str:
+        return f"λ = {scale * (1.0 - mu):.3g}"
+
+    try:
+        branch = HomotopyBranch(dataclasses.replace(spec, model=model, _cache={}), options, last,
+                                model.parameters(pay), twin.with_foreshortening(0.0).parameters(pay), describe=at,
+                                parameter="λ", beyond="with less foreshortening")
+    except RuntimeError as exc:
+        return last, scale, f"pseudo-arclength does not start ({exc})", {
+            "kind": "stalled", "foreshortening": scale, "points": 0, "time_s": time.perf_counter() - started}
+    point, end, branch = follow_branch(branch, 1.0, first_step=FIRST_ARCLENGTH_STEP, max_steps=ARCLENGTH_STEPS,
+                                       budget_s=ARCLENGTH_BUDGET_S, started=started)
+    stats = {"points": len(branch.points), "time_s": time.perf_counter() - started}
+    if point is not None:
+        return branch.guess_at(point, like=last), 0.0, "", {**stats, "kind": "reached", "foreshortening": 0.0}
+    # the furthest point the branch reached starts the linear links' solve (at a fold: the turn's nearest)
+    far = max(branch.points, key=lambda p: p.m)
+    stats.update(kind=end.kind.value, foreshortening=scale * (1.0 - end.payload_kg), sigma_min=end.sigma_min,
+                 sigma_min_start=end.sigma_min_start, steps=end.steps)
+    guess = last if far.m <= 0.0 else branch.guess_at(far, like=last)
+    return guess, scale * (1.0 - far.m), end.message, stats
