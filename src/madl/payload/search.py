@@ -479,7 +479,9 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         if learned is not None and abs(span) > learned * (1 + 1e-9):
             # a step this long failed earlier in the search, and continuation with ``learned`` converged: go on
             # with that at once (measured, case 1, two modes per link, Kelvin–Voigt β = 1.2e-4 s: every 0.5 kg
-            # warm start failed, 2 solves each, and the 0.25 kg steps after it converged)
+            # warm start failed, 2 solves each, and the 0.25 kg steps after it converged). Doubling it again after an
+            # evaluation whose steps all converged was measured and not kept: there the 0.5 kg starts failed still,
+            # 43 solves and 317.6 s against 35 and 249.7 s, run in turn (`bench_speed.py --only touch-2-kv`, 2026-12-22)
             traj, spent, n = None, 0.0, 0
             step = float(np.sign(span)) * learned
         else:
