@@ -51,10 +51,31 @@ def test_the_foreshortening_seed_is_for_linear_links_only():
         solve(_spec(LinkModel.NONLINEAR), IndirectOptions(seed=Seed.FORESHORTENING))
 
 
+def test_the_path_in_p_is_the_model_at_every_lambda():
+    """The foreshortening scale λ enters p as a quadratic (G has products of the scaled kernels), so the branch's
+    path through p(λ), p(λ/2) and p(0) must give the model's own p at every λ in between; the straight line
+    between the ends does not (the check has power: it fails for the line)."""
+    from madl.config.schema import LinkModel
+    from madl.ocp.indirect.branch import path_point
+
+    twin = _spec(LinkModel.LINEAR).model.rederived(link_model=LinkModel.NONLINEAR)
+    pay = [1.5, 0.0]
+    scale = 0.8
+    ends = [twin.with_foreshortening(v).parameters(pay) for v in (scale, 0.5 * scale, 0.0)]
+    line_gap = 0.0
+    for lam in (0.7, 0.4, 0.1):
+        mu = 1.0 - lam / scale
+        exact = twin.with_foreshortening(lam).parameters(pay)
+        np.testing.assert_allclose(path_point(ends[0], ends[2], mu, ends[1]), exact, rtol=1e-12,
+                                   atol=1e-12 * np.max(np.abs(exact)))
+        line_gap = max(line_gap, float(np.max(np.abs(path_point(ends[0], ends[2], mu) - exact))))
+    assert line_gap > 1e-6 * np.max(np.abs(ends[0])), line_gap
+
+
 def test_where_the_lambda_steps_stall_pseudo_arclength_reaches_the_default_seed_s_optimum(monkeypatch):
-    """The steps in λ made to stall early (the smallest step raised to 0.3, so the first failed step ends them):
-    the continuation from there by pseudo-arclength in λ must still reach λ = 0 and, through the linear links' own
-    solve, the optimum of the second method, the default seed."""
+    """The steps in λ made to stall early (the smallest step raised to 0.3, so the first failed step ends them:
+    measured, 0.5 -> 0 fails at one mode per link): the continuation from there by pseudo-arclength in λ must
+    still reach λ = 0 and, through the linear links' own solve, the optimum of the second method, the default seed."""
     from madl.config.schema import LinkModel
     from madl.ocp.indirect import homotopy
 
@@ -64,34 +85,52 @@ def test_where_the_lambda_steps_stall_pseudo_arclength_reaches_the_default_seed_
     traj = solve(spec, IndirectOptions(seed=Seed.FORESHORTENING))
     assert traj.success
     steps = traj.solver_stats["foreshortening_steps"]
-    assert any(s.startswith("pseudo-arclength from") for s in steps), steps
-    # the natural steps did stall (else this test would not test the branch)
-    assert any(s[0].isdigit() and not s.endswith("success") for s in steps), steps
+    # the natural steps did stall at 0.5 (else this test would not test the branch), and the branch went on from there
+    assert steps[:4] == ["1 success", "0.75 success", "0.5 success", "0 not_converged"], steps
     branch = traj.solver_stats["foreshortening_branch"]
-    assert branch["kind"] == "reached" and branch["foreshortening"] == 0.0 and branch["points"] >= 2
-    assert traj.solver_stats["foreshortening_reached"] == 0
+    assert branch["kind"] == "reached" and branch["from_foreshortening"] == 0.5 and branch["foreshortening"] == 0.0
+    assert branch["points"] >= 2 and traj.solver_stats["foreshortening_reached"] == 0
     # the same tolerances as above: one BVP's solution on two meshes
     assert traj.cost == pytest.approx(direct.cost, rel=1e-6)
     np.testing.assert_allclose(traj.max_torque_ratio, direct.max_torque_ratio, rtol=1e-5, atol=0)
 
 
 def test_the_branch_s_point_at_lambda_zero_is_the_linear_links_optimum():
-    """The branch's own end point (before any linear solve) against the default seed's linear optimum: a point of
-    the λ = 0 problem is a solution of the linear links' BVP, so its states agree with that optimum to the
-    collocation tolerance, not just nearby (the nonlinear optimum, λ = 1, is further away than that)."""
+    """The branch's own end point (before any linear solve), from the optimum at λ = 0.5, against the default seed's
+    linear optimum: a point of the λ = 0 problem is a solution of the linear links' BVP, so its states agree with
+    that optimum to about the collocation tolerance; the λ = 0.5 optimum it started from is much further away."""
+    from scipy.interpolate import CubicSpline
+
     from madl.config.schema import LinkModel
     from madl.ocp.indirect import homotopy
 
     spec = _spec(LinkModel.LINEAR)
     twin = spec.model.rederived(link_model=LinkModel.NONLINEAR)
     nonlinear = solve(dataclasses.replace(spec, model=twin, _cache={}), IndirectOptions())
+    half = solve(dataclasses.replace(spec, model=twin.with_foreshortening(0.5), _cache={}), IndirectOptions(),
+                 guess=nonlinear)
+    assert half.success
     linear = solve(spec, IndirectOptions())
-    guess, reached, why, stats = homotopy._follow_to_zero(spec, IndirectOptions(), twin, nonlinear, 1.0)
-    assert reached == 0.0 and why == "" and stats["kind"] == "reached", why
+    guess, branch = homotopy._follow_to_zero(spec, IndirectOptions(), twin, half, 0.5)
+    assert branch.kind == "reached" and branch.foreshortening == 0.0 and branch.why == "", branch
 
-    def gap(traj):
-        return max(np.max(np.abs(np.interp(linear.t, traj.t, traj.x[k]) - linear.x[k])) for k in range(linear.x.shape[0]))
+    def gap(traj):  # the largest difference of each state, relative to that state's largest value
+        x = CubicSpline(traj.t, traj.x, axis=1)(linear.t)
+        return float(np.max(np.max(np.abs(x - linear.x), axis=1) / np.maximum(np.max(np.abs(linear.x), axis=1), 1e-9)))
 
-    # measured: 2.6e-3 against 0.65 for the nonlinear optimum (states of mixed units, the two meshes' nodes
-    # interpolated linearly, which is most of the 2.6e-3 in the fast flexural states)
-    assert gap(guess) < 0.01 * gap(nonlinear), (gap(guess), gap(nonlinear))
+    # measured: 2.7e-5 against 0.25 for the λ = 0.5 optimum (0.51 for the nonlinear one)
+    assert gap(guess) < 1e-3 * gap(half), (gap(guess), gap(half))
+
+
+def test_a_branch_that_stalls_says_where_and_the_linear_solve_starts_from_its_furthest_point(monkeypatch):
+    """Two arclength steps only, from λ = 0.5: the branch stalls between 0.5 and 0, and the seed says so."""
+    from madl.config.schema import LinkModel
+    from madl.ocp.indirect import homotopy
+
+    monkeypatch.setattr(homotopy, "MIN_STEP", 0.3)
+    monkeypatch.setattr(homotopy, "ARCLENGTH_STEPS", 2)
+    traj = solve(_spec(LinkModel.LINEAR), IndirectOptions(seed=Seed.FORESHORTENING), raise_on_failure=False)
+    branch = traj.solver_stats["foreshortening_branch"]
+    assert branch["kind"] == "stalled" and branch["steps"] == 2, branch
+    assert 0.0 < branch["foreshortening"] < 0.5 and traj.solver_stats["foreshortening_reached"] == branch["foreshortening"]
+    assert "the steps stalled at λ = 0.5" in traj.message and "stalls at λ =" in traj.message, traj.message

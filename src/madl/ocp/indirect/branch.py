@@ -46,7 +46,7 @@ from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_r
 from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix, newton_matrix_seconds
 from scipy.interpolate import CubicHermiteSpline
 
-__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "smallest_singular_value", "THETA",
+__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "path_point", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "smallest_singular_value", "THETA",
            "tangent_guess", "tangent_predictor", "TangentPredictors"]
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
@@ -461,14 +461,17 @@ class LighterBranch(PayloadBranch):
 
 
 class HomotopyBranch(PayloadBranch):
-    """The branch of one extremal of ``spec``'s TPBVP along a straight line in the model's parameters, at a fixed payload.
+    """The branch of one extremal of ``spec``'s TPBVP along a path in the model's parameters, at a fixed payload.
 
-    p(μ) = p_from + μ·(p_to − p_from): ``start`` solves the problem with p_from (μ = 0), and the branch heads
-    towards p_to (μ = 1). ``spec.model`` must be the derivation both vectors belong to. Every point is a solution
-    of the problem with p(μ): where a model's homotopy parameter enters p linearly (the added Kelvin–Voigt β
-    through C = C₀ + β·K, :meth:`~madl.model.model.Model.with_added_damping`; the foreshortening scale λ through
-    S_jk), that is the model at the parameter in between, and a step a little past μ = 1 is the line's extension
-    (e.g. a slightly negative added β), which only the corrector visits. Here ``m`` of a :class:`BranchPoint`, of
+    p(μ) = p_from + μ·(p_to − p_from), a straight line: ``start`` solves the problem with p_from (μ = 0), and the
+    branch heads towards p_to (μ = 1). With ``p_mid``, the parameters at μ = ½, the path is the quadratic through
+    the three. ``spec.model`` must be the derivation the vectors belong to. Every point is a solution of the
+    problem with p(μ). Where a model's homotopy parameter enters p linearly (the added Kelvin–Voigt β through
+    C = C₀ + β·K, :meth:`~madl.model.model.Model.with_added_damping`), the line is the model at the parameter in
+    between; the foreshortening scale λ enters p as a quadratic (the kernels S_jk scale g, and G = ρ∫g gᵀ dx has
+    their products: :meth:`~madl.model.model.Model.with_foreshortening`), so its path needs ``p_mid``. A step a
+    little past μ = 1 is the path's extension (e.g. a slightly negative added β), which only the corrector
+    visits. Here ``m`` of a :class:`BranchPoint`, of
     :meth:`land` and of :func:`follow_branch`'s :class:`BranchEnd` (``payload_kg``) is μ, and ``τ_m`` its
     tangent component; ``describe(μ)``, ``parameter`` and ``beyond`` name it, and what lies past a fold, for
     messages.
@@ -477,14 +480,16 @@ class HomotopyBranch(PayloadBranch):
     parameter, beyond = "homotopy", "further along the homotopy"
 
     def __init__(self, spec, options, start, p_from, p_to, describe=None, parameter: str | None = None,
-                 beyond: str | None = None):
+                 beyond: str | None = None, p_mid=None):
         self.parameter = self.parameter if parameter is None else parameter
         self.beyond = self.beyond if beyond is None else beyond
         self._p_from = np.asarray(p_from, dtype=float)
         self._p_to = np.asarray(p_to, dtype=float)
-        if self._p_from.shape != self._p_to.shape or not (np.all(np.isfinite(self._p_from)) and np.all(np.isfinite(self._p_to))):
-            raise ValueError(f"HomotopyBranch: p_from and p_to must be finite parameter vectors of one shape (shapes "
-                             f"{self._p_from.shape} and {self._p_to.shape})")
+        self._p_mid = None if p_mid is None else np.asarray(p_mid, dtype=float)
+        given = [self._p_from, self._p_to] + ([] if self._p_mid is None else [self._p_mid])
+        if any(v.shape != self._p_from.shape or not np.all(np.isfinite(v)) for v in given):
+            raise ValueError(f"HomotopyBranch: p_from and p_to (and p_mid, if given) must be finite parameter vectors "
+                             f"of one shape (shapes {', '.join(str(v.shape) for v in given)})")
         self._describe = describe
         super().__init__(spec, options, start)
 
@@ -495,7 +500,16 @@ class HomotopyBranch(PayloadBranch):
         return f"μ = {value:.5g}" if self._describe is None else self._describe(value)
 
     def _p(self, mu: float) -> np.ndarray:
-        return self._p_from + float(mu) * (self._p_to - self._p_from)
+        return path_point(self._p_from, self._p_to, mu, self._p_mid)
+
+
+def path_point(p_from, p_to, mu: float, p_mid=None) -> np.ndarray:
+    """The point μ of :class:`HomotopyBranch`'s path: the line from p_from (μ = 0) to p_to (μ = 1), or with
+    ``p_mid`` the quadratic through p_from, p_mid (μ = ½) and p_to (Lagrange's form)."""
+    mu = float(mu)
+    if p_mid is None:
+        return p_from + mu * (p_to - p_from)
+    return (1.0 - mu) * (1.0 - 2.0 * mu) * p_from + 4.0 * mu * (1.0 - mu) * p_mid + mu * (2.0 * mu - 1.0) * p_to
 
 
 class BranchEndKind(enum.Enum):

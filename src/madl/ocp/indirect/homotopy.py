@@ -8,11 +8,13 @@ docs/case-studies.md, *Damping*), :data:`Seed.FORESHORTENING <madl.ocp.indirect.
 nonlinear links from the default seed, continues that optimum in λ from 1 to 0 (the same derivation and
 compiled functions throughout: λ is in p), and starts the linear model's own solve from the last one. Where
 those steps stall, the last optimum is continued by pseudo-arclength in λ (a
-:class:`~madl.ocp.indirect.branch.HomotopyBranch`) through a steep stretch to λ = 0, or to a located fold.
+:class:`~madl.ocp.indirect.branch.HomotopyBranch` on the quadratic path p(λ) takes) through a steep stretch to
+λ = 0, or to a located fold, or until its steps run out; its points lead and are not replayed.
 
 Each step is a solve of a real model (the nonlinear links with their foreshortening scaled), judged and
 replayed as any other; none is reported as the answer. The steps, and where the route stopped, go into
-the final trajectory's message and ``solver_stats["foreshortening_steps"]``.
+the final trajectory's message and ``solver_stats["foreshortening_steps"]``; how the continuation in λ ended, in
+``solver_stats["foreshortening_branch"]`` (:class:`ForeshorteningBranch`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from madl.errors import InputError
 from madl.ocp.problem import OcpSpec
 from madl.ocp.result import SolveStatus, Trajectory
 
-__all__ = ["solve_by_foreshortening", "FIRST_STEP", "MIN_STEP", "ARCLENGTH_STEPS", "ARCLENGTH_BUDGET_S"]
+__all__ = ["solve_by_foreshortening", "ForeshorteningBranch", "FIRST_STEP", "MIN_STEP", "FIRST_ARCLENGTH_STEP", "ARCLENGTH_STEPS",
+           "ARCLENGTH_BUDGET_S"]
 
 # the steps in λ: halved after a failure, doubled after two successes (at most MAX_STEP). Measured on case 1,
 # three modes per link, damped, 0.5 kg (docs/case-studies.md): steps of 0.25 converged from 1 to 0.5, and
@@ -34,9 +37,10 @@ __all__ = ["solve_by_foreshortening", "FIRST_STEP", "MIN_STEP", "ARCLENGTH_STEPS
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.25, 0.5, 1.0 / 64
 # where those steps stall, pseudo-arclength in μ = 1 − λ/λ_stalled takes over (:func:`_follow_to_zero`), its first
 # step this, with at most this many steps (failed ones too) and seconds of Newton matrices as the continuation
-# counts them (:func:`~madl.ocp.indirect.branch.newton_matrix_seconds`), whichever comes first. Measured on case 1,
-# two modes per link, undamped, 1.5 kg, from λ = 1 (arclength throughout): 200 steps (142 converged) reached
-# λ = 0.386, the steps shrinking to about 0.005 in μ with the tangent's μ component still 0.997: no fold there
+# counts them (:func:`~madl.ocp.indirect.branch.newton_matrix_seconds`), whichever comes first: the damping route's
+# limits (madl.payload.damping). Measured on case 1, two modes per link, undamped: at 0.5 kg the branch from the
+# stall at λ = 0.656 locates its fold within them; at 1.5 kg, where every step from λ = 1 fails, it does not
+# (docs/case-studies.md)
 FIRST_ARCLENGTH_STEP, ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = 0.05, 120, 480.0
 
 def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], None] | None = None) -> Trajectory:
@@ -91,57 +95,78 @@ def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], No
         step, streak = step / 2, 0
         if step < MIN_STEP:
             break
-    note, end_stats = "", {}
+    note, branched = "", None
     if scale > 0.0:
         say(f"foreshortening homotopy: pseudo-arclength in λ from {scale:g}")
-        good, reached, why, end_stats = _follow_to_zero(spec, step_options, twin, good, scale)
-        spent += end_stats.pop("time_s")
-        steps.append(f"pseudo-arclength from {scale:g} to {reached:.3g} ({end_stats['points']} points)")
-        note = "" if reached == 0.0 else (f" (the steps stalled at λ = {scale:g}, a step of {2 * step:g} failed; "
-                                          f"pseudo-arclength from there: {why})")
-        scale = reached
+        good, branched = _follow_to_zero(spec, step_options, twin, good, scale)
+        spent, iterations = spent + branched.time_s, iterations + branched.iterations
+        steps.append(f"pseudo-arclength from {scale:g} to {branched.foreshortening:.3g} ({branched.points} points, "
+                     f"{branched.kind})")
+        note = "" if branched.kind == "reached" else (f" (the steps stalled at λ = {scale:g}, a step of {2 * step:g} "
+                                                       f"failed; pseudo-arclength from there: {branched.why})")
+        scale = branched.foreshortening
     say("foreshortening homotopy: the linear links from its last solution")
     final = solve_indirect(spec, dataclasses.replace(options, seed=Seed.DIRECT), guess=good, raise_on_failure=False)
     return dataclasses.replace(
         final, message=f"{final.message}, reached by a {text()}{note}", solve_time_s=spent + final.solve_time_s,
         iterations=iterations + final.iterations,
         solver_stats={**final.solver_stats, "foreshortening_steps": steps, "foreshortening_reached": scale,
-                      **({"foreshortening_branch": end_stats} if end_stats else {})})
+                      **({"foreshortening_branch": dataclasses.asdict(branched)} if branched is not None else {})})
 
 
-def _follow_to_zero(spec, options, twin, last: Trajectory, scale: float):
+@dataclasses.dataclass(frozen=True)
+class ForeshorteningBranch:
+    """How the pseudo-arclength continuation in λ ended (``solver_stats["foreshortening_branch"]``, as a dict)."""
+
+    kind: str  #: "reached" (λ = 0), "fold" (the extremal turns back) or "stalled" (steps, budget or corrector)
+    from_foreshortening: float  #: the λ it started from, where the steps stalled
+    foreshortening: float  #: the λ reached: 0, the fold's, or the furthest point's where it stalled
+    points: int  #: converged points of the branch, its start included
+    steps: int  #: arclength steps tried, failed ones too
+    iterations: int  #: the corrector's Newton iterations, summed over the points
+    sigma_min: float | None  #: smallest singular value of the Newton matrix at the end (None where it reached 0)
+    sigma_min_start: float | None  #: ... and at the start
+    time_s: float
+    why: str  #: why it ended ("" where it reached 0)
+
+
+def _follow_to_zero(spec, options, twin, last: Trajectory, scale: float) -> tuple[Trajectory, ForeshorteningBranch]:
     """Where the λ steps stall at ``scale``: pseudo-arclength from ``last`` (the optimum of ``twin`` with its
-    foreshortening × ``scale``) towards λ = 0.
+    foreshortening × ``scale``) towards λ = 0, on the exact path of the model's parameters in λ (a quadratic:
+    :class:`~madl.ocp.indirect.branch.HomotopyBranch` with ``p_mid``), so that every point is the model at its λ.
 
-    Returns (start, λ reached, why, stats): the guess for the linear links' solve (the branch's point at λ = 0, or
-    ``last`` where it did not get there), the λ it stands for, why the branch ended ("" where it reached 0) and
-    the end's record (kind ``reached``, ``fold`` or ``stalled``, λ, σ_min there and at the start, steps, points,
-    time).
+    Returns the guess for the linear links' solve (the branch's point at λ = 0, or its furthest point where it did
+    not get there: at a fold the one nearest the turn) and how the branch ended.
     """
     from madl.ocp.indirect.branch import HomotopyBranch, follow_branch
 
     started = time.perf_counter()
-    model = twin.with_foreshortening(scale)
     pay = spec.payload
 
-    def at(mu: float) -> str:
-        return f"λ = {scale * (1.0 - mu):.3g}"
+    def describe(mu: float) -> str:
+        return f"λ = {scale * (1.0 - min(mu, 1.0)):.3g}"
+
+    def ended(kind, reached, points, steps, iterations, why, end=None):
+        return ForeshorteningBranch(kind, scale, reached, points, steps, iterations,
+                                    None if end is None else end.sigma_min, None if end is None else end.sigma_min_start,
+                                    time.perf_counter() - started, why)
 
     try:
-        branch = HomotopyBranch(dataclasses.replace(spec, model=model, _cache={}), options, last,
-                                model.parameters(pay), twin.with_foreshortening(0.0).parameters(pay), describe=at,
-                                parameter="λ", beyond="with less foreshortening")
-    except RuntimeError as exc:
-        return last, scale, f"pseudo-arclength does not start ({exc})", {
-            "kind": "stalled", "foreshortening": scale, "points": 0, "time_s": time.perf_counter() - started}
-    point, end, branch = follow_branch(branch, 1.0, first_step=FIRST_ARCLENGTH_STEP, max_steps=ARCLENGTH_STEPS,
-                                       budget_s=ARCLENGTH_BUDGET_S, started=started)
-    stats = {"points": len(branch.points), "time_s": time.perf_counter() - started}
+        branch = HomotopyBranch(dataclasses.replace(spec, model=twin.with_foreshortening(scale), _cache={}), options,
+                                last, twin.with_foreshortening(scale).parameters(pay),
+                                twin.with_foreshortening(0.0).parameters(pay), describe=describe, parameter="λ",
+                                beyond="with less foreshortening",
+                                p_mid=twin.with_foreshortening(0.5 * scale).parameters(pay))
+        point, end, branch = follow_branch(branch, 1.0, first_step=FIRST_ARCLENGTH_STEP, max_steps=ARCLENGTH_STEPS,
+                                           budget_s=ARCLENGTH_BUDGET_S, started=started)
+    except RuntimeError as exc:  # the start not converged on its own mesh, or a singular Newton matrix
+        return last, ended("stalled", scale, 0, 0, 0, f"it does not go on ({exc})")
+    iterations = sum(p.corrector_iterations for p in branch.points)
     if point is not None:
-        return branch.guess_at(point, like=last), 0.0, "", {**stats, "kind": "reached", "foreshortening": 0.0}
-    # the furthest point the branch reached starts the linear links' solve (at a fold: the turn's nearest)
+        return branch.guess_at(point, like=last), ended("reached", 0.0, len(branch.points), len(branch.points) - 1,
+                                                         iterations + point.corrector_iterations, "")
     far = max(branch.points, key=lambda p: p.m)
-    stats.update(kind=end.kind.value, foreshortening=scale * (1.0 - end.payload_kg), sigma_min=end.sigma_min,
-                 sigma_min_start=end.sigma_min_start, steps=end.steps)
-    guess = last if far.m <= 0.0 else branch.guess_at(far, like=last)
-    return guess, scale * (1.0 - far.m), end.message, stats
+    at = end.payload_kg if end.kind.value == "fold" else far.m
+    return (last if far.m <= 0.0 else branch.guess_at(far, like=last),
+            ended(end.kind.value, scale * (1.0 - min(at, 1.0)), len(branch.points), end.steps, iterations,
+                  end.message, end))
