@@ -41,6 +41,10 @@ def main(argv=None) -> int:
     parser.add_argument("--budget-s", type=float, default=180.0,
                         help="Newton-matrix seconds of each continuation, by the reference machine's count (probe's 180)")
     parser.add_argument("--compare-route", action="store_true", help="also solve each payload by the damping route")
+    parser.add_argument("--across-fold", action="store_true",
+                        help="switch at a fold first: follow the first payload's extremal to lighter payloads past its "
+                             "fold and back to the first payload on the far side, and continue that extremal instead "
+                             "(its own --max-steps and --budget-s)")
     args = parser.parse_args(argv)
 
     from madl.config.schema import LinkModel
@@ -48,7 +52,7 @@ def main(argv=None) -> int:
     from madl.model.model import build_model
     from madl.config.load import load_config
     from madl.ocp.indirect import IndirectOptions
-    from madl.ocp.indirect.branch import LighterBranch, follow_branch, probe
+    from madl.ocp.indirect.branch import LighterBranch, across_fold, follow_branch, probe
     from madl.ocp.problem import build_spec
     from madl.ocp.solve import solve
     from madl.payload.damping import damped_touch_evaluator
@@ -93,6 +97,29 @@ def main(argv=None) -> int:
         return 1
     show(ms[0], "damping route" if args.start == "route" else "default seed", here, time.perf_counter() - started)
     base = spec.with_bounds(False)
+    if args.across_fold:
+        started = time.perf_counter()
+        try:
+            branch = LighterBranch(base.with_payload(ms[0]), options, here.trajectory)
+        except RuntimeError as exc:
+            print(f"{ms[0]:8.4f} kg  the continuation does not start: {exc}", file=sys.stderr)
+            return 1
+        point, why = across_fold(branch, first_step=1 / 64, max_steps=args.max_steps, budget_s=args.budget_s)
+        if point is None:
+            print(f"{ms[0]:8.4f} kg  no switch at a fold: {why}", file=sys.stderr)
+            return 1
+        turn = min(branch.points, key=lambda p: abs(p.tau_m))
+        traj = solve(base.with_payload(ms[0]), options, guess=branch.guess_at(point, like=here.trajectory),
+                     raise_on_failure=False)
+        far = Attempt.of(ms[0], traj, SeedRoute.ARCLENGTH, model=spec.model)
+        if not far.converged:
+            print(f"{ms[0]:8.4f} kg  the solve on the far side failed ({traj.status.value}): {traj.message}",
+                  file=sys.stderr)
+            return 1
+        show(ms[0], f"across the fold ({len(branch.points)} pts)", far, time.perf_counter() - started,
+             f"; turns near {branch.describe(turn.m)}; ΔJ = {far.trajectory.cost - here.trajectory.cost:+.6f}; "
+             f"ρ {_rho(here)} -> {_rho(far)}")
+        here = far
     for m_from, m_to in zip(ms, ms[1:]):
         started = time.perf_counter()
         if up:
@@ -123,6 +150,10 @@ def main(argv=None) -> int:
                      else f"; route failed ({other.status.value})")
         show(m_to, f"arclength ({len(branch.points)} pts)", here, time.perf_counter() - started, extra)
     return 0
+
+
+def _rho(attempt) -> str:
+    return "—" if attempt.extremal is None else f"{attempt.extremal.ratio:.3g}"
 
 
 if __name__ == "__main__":

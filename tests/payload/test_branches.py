@@ -405,3 +405,32 @@ def test_inside_the_halving_loop_only_the_prediction_is_tried(near_the_fold, mon
     assert attempt.payload_kg == 1.36 and attempt.converged and attempt.route is SeedRoute.CONTINUATION
     # the first warm start is first order; inside the loop, a start continued from the one before is second order
     assert not any(second[:2]) and any(second[2:]), second
+
+
+def test_switching_at_the_fold_gives_the_far_side_s_extremal_at_the_start_s_own_payload(near_the_fold):
+    """From the near side at 1.362 kg, across the fold at 1.3723 kg and back: the second solution at 1.362 kg that
+    the fold test above reaches by hand, dearer by about 6.6e-5 of the cost, with other costates."""
+    from madl.ocp.indirect.branch import PayloadBranch, across_fold
+
+    spec, traj = near_the_fold
+    m = 1.362
+    s = spec.with_payload(m)
+    near = solve(s, OPTIONS, guess=traj)
+    branch = PayloadBranch(s, OPTIONS, near)
+    point, why = across_fold(branch, first_step=0.002, max_steps=80)
+    assert point is not None, why
+    assert point.m == m and point.tau_m < 0 and max(p.m for p in branch.points) > 1.3723 - 1e-3
+    far = solve(s, OPTIONS, guess=branch.guess_at(point, like=near))
+    assert far.success
+    assert far.cost - near.cost > 1e-5 * near.cost  # the far side, not the start again
+    lam_scale = np.max(np.abs(near.lam[:, 0]))
+    assert np.max(np.abs(far.lam[:, 0] - near.lam[:, 0])) > 1e-3 * lam_scale
+
+
+def test_switching_at_a_fold_that_is_not_reached_says_so(near_the_fold):
+    from madl.ocp.indirect.branch import PayloadBranch, across_fold
+
+    spec, traj = near_the_fold
+    branch = PayloadBranch(spec.with_payload(1.25), OPTIONS, traj)
+    point, why = across_fold(branch, first_step=0.002, max_steps=2)
+    assert point is None and why.startswith("2 steps, the most allowed: no fold met by 1.2"), why

@@ -46,7 +46,7 @@ from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_r
 from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix, newton_matrix_seconds
 from scipy.interpolate import CubicHermiteSpline
 
-__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "path_point", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "smallest_singular_value", "THETA",
+__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "path_point", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "across_fold", "smallest_singular_value", "THETA",
            "tangent_guess", "tangent_predictor", "TangentPredictors"]
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
@@ -368,12 +368,13 @@ class PayloadBranch:
         self.stats["time_s"] += time.perf_counter() - start
         return None, f"the corrector did not converge in {its} iterations (arclength step {ds:.3g})"
 
-    def land(self, m_target: float, max_iter: int = 20) -> BranchPoint | None:
-        """The branch's solution at exactly ``m_target``, from the nearest point's tangent prediction.
+    def land(self, m_target: float, max_iter: int = 20, near: BranchPoint | None = None) -> BranchPoint | None:
+        """The branch's solution at exactly ``m_target``, from the nearest point's tangent prediction (or from
+        ``near``'s: past a fold the branch has points near ``m_target`` on both of its sides).
 
         The point is not added to the branch (it may lie between two of its points).
         """
-        near = min(self.points, key=lambda pt: abs(pt.m - m_target))
+        near = min(self.points, key=lambda pt: abs(pt.m - m_target)) if near is None else near
         if abs(near.tau_m) < 1e-12:
             return None
         ds = (m_target - near.m) / near.tau_m
@@ -660,6 +661,44 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
         f"the arclength continuation stalls at {at(last.m)} ({ended}; smallest "
         f"singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at {at(first.m)})"), branch
+
+
+def across_fold(branch: PayloadBranch, *, first_step: float, max_steps: int = 400, budget_s: float = 5000.0,
+                min_step: float = 1e-7) -> tuple[BranchPoint | None, str]:
+    """Another extremal at the start's own value, by switching at a fold: the branch followed past its first fold
+    and back to the start's value on the fold's far side (issue 16: "or by switching at a fold").
+
+    The steps are :func:`follow_branch`'s (halved after a failure, longer by 1.3 after a success) within
+    ``max_steps`` and the Newton-matrix ``budget_s``. Returns (the far side's point at the start's value, "") or
+    (None, why not: the steps or budget spent before the turn or the return, the step below ``min_step``, or
+    Newton not landing). The point is a solution of the collocation equations on the branch's mesh; solve the
+    problem from it (:meth:`PayloadBranch.guess_at`) to judge and replay it.
+    """
+    start = branch.points[0]
+    ds, turned, steps = abs(first_step), False, 0
+    per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
+    why = ""
+    while steps < max_steps and branch.stats["factorizations"] * per_matrix < budget_s:
+        steps += 1
+        point, why = branch.step(ds)
+        if point is None:
+            ds *= 0.5
+            if ds < min_step:
+                return None, f"the arclength step fell below {min_step:g} ({why})"
+            continue
+        turned = turned or point.tau_m < 0
+        if turned and point.m <= start.m:
+            far = min((p for p in branch.points if p.tau_m < 0), key=lambda p: abs(p.m - start.m))
+            landed = branch.land(start.m, near=far)
+            if landed is None:
+                return None, f"the far side passes {branch.describe(start.m)} but Newton does not land on it"
+            return landed, ""
+        ds *= 1.3
+    where = (f"past the fold, back at {branch.describe(branch.points[-1].m)}" if turned else
+             f"no fold met by {branch.describe(branch.points[-1].m)}")
+    return None, (f"{steps} steps, the most allowed" if steps >= max_steps else
+                  f"the Newton-matrix budget of {budget_s:g} s spent") + f": {where}" + (
+                      f"; its last step failed: {why}" if why else "")
 
 
 def tangent_predictor(spec, options, start, previous=None):
