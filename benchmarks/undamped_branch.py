@@ -13,6 +13,11 @@ two modes per link, 7 min on one core:
 
     python benchmarks/undamped_branch.py CONFIG_WITH_CLAMPED_FREE 1.5 1.55 1.6 1.65 1.7025 1.75 1.8025 1.85
 
+the bundled config's vibrating extremal at 1.5 kg, from switching at the 1.5 kg extremal's fold at 1.2684 kg
+(``--across-fold``: followed lighter past the fold and back on its far side), then continued heavier:
+
+    python benchmarks/undamped_branch.py paper-case1 1.5 1.6 --start default --across-fold --max-steps 400 --budget-s 5000
+
 and the bundled config's 1.5 kg extremal followed down towards 1.0 kg (it turns back at a fold at 1.2684 kg;
 8 min; with --max-steps 120 the steps run out at 1.269 kg, just short of the turn):
 
@@ -116,9 +121,9 @@ def main(argv=None) -> int:
             print(f"{ms[0]:8.4f} kg  the solve on the far side failed ({traj.status.value}): {traj.message}",
                   file=sys.stderr)
             return 1
-        show(ms[0], f"across the fold ({len(branch.points)} pts)", far, time.perf_counter() - started,
-             f"; turns near {branch.describe(turn.m)}; ΔJ = {far.trajectory.cost - here.trajectory.cost:+.6f}; "
-             f"ρ {_rho(here)} -> {_rho(far)}")
+        show(ms[0], "across the fold", far, time.perf_counter() - started,
+             f"; {len(branch.points)} points, turning near {branch.describe(turn.m)}; "
+             f"ΔJ = {far.trajectory.cost - here.trajectory.cost:+.6f}; ρ {_rho(here)} -> {_rho(far)}")
         here = far
     for m_from, m_to in zip(ms, ms[1:]):
         started = time.perf_counter()

@@ -419,12 +419,16 @@ def test_switching_at_the_fold_gives_the_far_side_s_extremal_at_the_start_s_own_
     branch = PayloadBranch(s, OPTIONS, near)
     point, why = across_fold(branch, first_step=0.002, max_steps=80)
     assert point is not None, why
-    assert point.m == m and point.tau_m < 0 and max(p.m for p in branch.points) > 1.3723 - 1e-3
+    assert max(p.m for p in branch.points) > 1.3723 - 1e-3  # it went past the fold located above
     far = solve(s, OPTIONS, guess=branch.guess_at(point, like=near))
     assert far.success
-    assert far.cost - near.cost > 1e-5 * near.cost  # the far side, not the start again
+    # the far side, not the start again, and the known one: dearer by about 6.6e-5 of the cost (the fold test)
+    assert 1e-5 * near.cost < far.cost - near.cost < 2e-4 * near.cost
     lam_scale = np.max(np.abs(near.lam[:, 0]))
     assert np.max(np.abs(far.lam[:, 0] - near.lam[:, 0])) > 1e-3 * lam_scale
+    # the branch's point itself is that solution: its initial costates are the solve's to 1e-5 of their scale
+    # (measured 5e-8), where the two sides' differ by 7.8e-3
+    np.testing.assert_allclose(point.y[far.x.shape[0]:, 0], far.lam[:, 0], rtol=0, atol=1e-5 * lam_scale)
 
 
 def test_switching_at_a_fold_that_is_not_reached_says_so(near_the_fold):
@@ -433,4 +437,6 @@ def test_switching_at_a_fold_that_is_not_reached_says_so(near_the_fold):
     spec, traj = near_the_fold
     branch = PayloadBranch(spec.with_payload(1.25), OPTIONS, traj)
     point, why = across_fold(branch, first_step=0.002, max_steps=2)
-    assert point is None and why.startswith("2 steps, the most allowed: no fold met by 1.2"), why
+    assert point is None and why.startswith("2 steps, the most allowed (at 1.2") and "no fold met" in why, why
+    with pytest.raises(ValueError, match="first_step = 0"):
+        across_fold(branch, first_step=0.0)

@@ -664,41 +664,58 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
 
 
 def across_fold(branch: PayloadBranch, *, first_step: float, max_steps: int = 400, budget_s: float = 5000.0,
-                min_step: float = 1e-7) -> tuple[BranchPoint | None, str]:
+                min_step: float = 1e-6) -> tuple[BranchPoint | None, str]:
     """Another extremal at the start's own value, by switching at a fold: the branch followed past its first fold
     and back to the start's value on the fold's far side (issue 16: "or by switching at a fold").
 
-    The steps are :func:`follow_branch`'s (halved after a failure, longer by 1.3 after a success) within
-    ``max_steps`` and the Newton-matrix ``budget_s``. Returns (the far side's point at the start's value, "") or
-    (None, why not: the steps or budget spent before the turn or the return, the step below ``min_step``, or
-    Newton not landing). The point is a solution of the collocation equations on the branch's mesh; solve the
-    problem from it (:meth:`PayloadBranch.guess_at`) to judge and replay it.
+    The steps are :func:`follow_branch`'s (halved after a failure down to ``min_step``, longer by 1.3 after a
+    success) within ``max_steps`` and the Newton-matrix ``budget_s`` (the branch's factorizations so far count).
+    Returns (the far side's point at the start's value, "") or (None, why not: the steps or budget spent, the step
+    below ``min_step``, a second fold before the start's value, Newton not landing, or landing on the start's own
+    solution). The point solves the collocation equations on the branch's mesh; solve the problem from it
+    (:meth:`PayloadBranch.guess_at`) to judge and replay it.
     """
+    if not (first_step > 0 and max_steps >= 1 and budget_s > 0 and min_step > 0):
+        raise ValueError(f"across_fold: first_step = {first_step}, max_steps = {max_steps}, budget_s = {budget_s}, "
+                         f"min_step = {min_step}: must be > 0 (max_steps >= 1)")
     start = branch.points[0]
-    ds, turned, steps = abs(first_step), False, 0
+    at = branch.describe
+    ds, turned, steps, why = float(first_step), False, 0, ""
     per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
-    why = ""
+
+    def side() -> str:
+        return f"at {at(branch.points[-1].m)}, " + ("past the fold" if turned else "no fold met")
+
     while steps < max_steps and branch.stats["factorizations"] * per_matrix < budget_s:
         steps += 1
         point, why = branch.step(ds)
         if point is None:
             ds *= 0.5
             if ds < min_step:
-                return None, f"the arclength step fell below {min_step:g} ({why})"
+                return None, f"the arclength step fell below {min_step:g} ({side()}; {why})"
             continue
+        if turned and point.tau_m > 0:  # the far side turned again before it came back
+            return None, f"a second fold near {at(point.m)}, before the far side reached {at(start.m)}"
         turned = turned or point.tau_m < 0
         if turned and point.m <= start.m:
-            far = min((p for p in branch.points if p.tau_m < 0), key=lambda p: abs(p.m - start.m))
-            landed = branch.land(start.m, near=far)
-            if landed is None:
-                return None, f"the far side passes {branch.describe(start.m)} but Newton does not land on it"
+            # the last two points bracket the start's value on the far side: land from the nearer, then the other
+            for near in sorted(branch.points[-2:], key=lambda p: abs(p.m - start.m)):
+                if near.tau_m >= 0:
+                    continue
+                landed = branch.land(start.m, near=near)
+                if landed is not None:
+                    break
+            else:
+                return None, f"the far side passes {at(start.m)} but Newton does not land on it"
+            gap = float(np.sqrt(np.sum(branch.weights[: branch.n * branch.M] *
+                                       (landed.y.ravel(order="F") - start.y.ravel(order="F")) ** 2)))
+            if gap < 1e-6:
+                return None, f"the far side lands on the start's own solution at {at(start.m)} (distance {gap:.1e})"
             return landed, ""
         ds *= 1.3
-    where = (f"past the fold, back at {branch.describe(branch.points[-1].m)}" if turned else
-             f"no fold met by {branch.describe(branch.points[-1].m)}")
-    return None, (f"{steps} steps, the most allowed" if steps >= max_steps else
-                  f"the Newton-matrix budget of {budget_s:g} s spent") + f": {where}" + (
-                      f"; its last step failed: {why}" if why else "")
+    spent = (f"{steps} steps, the most allowed" if steps >= max_steps else
+             f"{branch.stats['factorizations']} Newton matrices, a budget of {budget_s:g} s at {per_matrix:.2g} s each")
+    return None, f"{spent} ({side()})" + (f"; its last step failed: {why}" if why else "")
 
 
 def tangent_predictor(spec, options, start, previous=None):
