@@ -614,19 +614,10 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
                          f"{branch.describe(first.m)}")
     target_kg, at = target, branch.describe  # (a payload for a PayloadBranch, μ for a HomotopyBranch)
     sigma0 = branch.sigma_min(first)
-    ds = abs(first_step)
-    steps = 0
-    why, ended = "", None  # ended: why the loop stopped before its steps or budget ran out
-    per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
-    while steps < max_steps and branch.stats["factorizations"] * per_matrix < budget_s:
-        steps += 1
-        point, why = branch.step(ds)
-        if point is None:
-            ds *= 0.5
-            if ds < min_step:
-                ended = f"the arclength step fell below {min_step:g}; {why}"
-                break
-            continue
+    stepper = _Steps(branch, first_step, max_steps, budget_s, min_step)
+    ended = None  # why the loop stopped before its steps or budget ran out
+    for point in stepper:
+        steps = stepper.steps
         if point.m >= target_kg and point.tau_m > 0:
             landed = branch.land(target_kg)
             if landed is not None:
@@ -650,12 +641,9 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
                 f"the extremal's branch turns back at {at(m_fold)} (tangent's {branch.parameter} component changed sign; "
                 f"smallest singular value of the Newton matrix {sig:.2e}, {_ratio(sig, sigma0):.2g} of its value at "
                 f"{at(first.m)}): it does not exist {branch.beyond}"), branch
-        ds *= 1.3
-    last = branch.points[-1]
-    if ended is None:  # its steps or its budget ran out
-        ended = (f"{steps} steps, the most allowed" if steps >= max_steps else
-                 f"{branch.stats['factorizations']} Newton matrices, a budget of {budget_s:g} s at {per_matrix:.2g} s "
-                 f"each") + (f"; its last step failed: {why}" if why else "")
+    last, steps = branch.points[-1], stepper.steps
+    if ended is None:  # its steps or its budget ran out, or its step fell below min_step
+        ended = stepper.ended()
     sig = branch.sigma_min(last)
     return None, BranchEnd(
         BranchEndKind.STALLED, float(last.m), sig, sigma0, float(last.tau_m), steps, time.perf_counter() - started,
@@ -680,20 +668,9 @@ def across_fold(branch: PayloadBranch, *, first_step: float, max_steps: int = 40
                          f"min_step = {min_step}: must be > 0 (max_steps >= 1)")
     start = branch.points[0]
     at = branch.describe
-    ds, turned, steps, why = float(first_step), False, 0, ""
-    per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
-
-    def side() -> str:
-        return f"at {at(branch.points[-1].m)}, " + ("past the fold" if turned else "no fold met")
-
-    while steps < max_steps and branch.stats["factorizations"] * per_matrix < budget_s:
-        steps += 1
-        point, why = branch.step(ds)
-        if point is None:
-            ds *= 0.5
-            if ds < min_step:
-                return None, f"the arclength step fell below {min_step:g} ({side()}; {why})"
-            continue
+    turned = False
+    stepper = _Steps(branch, first_step, max_steps, budget_s, min_step)
+    for point in stepper:
         if turned and point.tau_m > 0:  # the far side turned again before it came back
             return None, f"a second fold near {at(point.m)}, before the far side reached {at(start.m)}"
         turned = turned or point.tau_m < 0
@@ -712,10 +689,43 @@ def across_fold(branch: PayloadBranch, *, first_step: float, max_steps: int = 40
             if gap < 1e-6:
                 return None, f"the far side lands on the start's own solution at {at(start.m)} (distance {gap:.1e})"
             return landed, ""
-        ds *= 1.3
-    spent = (f"{steps} steps, the most allowed" if steps >= max_steps else
-             f"{branch.stats['factorizations']} Newton matrices, a budget of {budget_s:g} s at {per_matrix:.2g} s each")
-    return None, f"{spent} ({side()})" + (f"; its last step failed: {why}" if why else "")
+    return None, (f"{stepper.ended()} (at {at(branch.points[-1].m)}, "
+                  f"{'past the fold' if turned else 'no fold met'})")
+
+
+class _Steps:
+    """The arclength steps of :func:`follow_branch` and :func:`across_fold`: iterating gives each converged point;
+    a failed step is halved (the iteration ends below ``min_step``), a converged one makes the next 1.3 times
+    longer, and it ends after ``max_steps`` steps or ``budget_s`` of Newton matrices (the branch's factorizations
+    so far counted at :func:`~madl.ocp.indirect.newton_matrix.newton_matrix_seconds` each). ``steps`` counts the
+    steps tried, failed ones too; :meth:`ended` says which limit ended it."""
+
+    def __init__(self, branch, first_step: float, max_steps: int, budget_s: float, min_step: float):
+        self.branch, self.ds, self.max_steps = branch, abs(first_step), max_steps
+        self.budget_s, self.min_step = budget_s, min_step
+        self.per_matrix = newton_matrix_seconds(branch.t.size, branch.n)
+        self.steps, self.why, self._below = 0, "", False
+
+    def __iter__(self):
+        branch = self.branch
+        while self.steps < self.max_steps and branch.stats["factorizations"] * self.per_matrix < self.budget_s:
+            self.steps += 1
+            point, self.why = branch.step(self.ds)
+            if point is None:
+                self.ds *= 0.5
+                if self.ds < self.min_step:
+                    self._below = True
+                    return
+                continue
+            yield point
+            self.ds *= 1.3
+
+    def ended(self) -> str:
+        if self._below:
+            return f"the arclength step fell below {self.min_step:g}; {self.why}"
+        return (f"{self.steps} steps, the most allowed" if self.steps >= self.max_steps else
+                f"{self.branch.stats['factorizations']} Newton matrices, a budget of {self.budget_s:g} s at "
+                f"{self.per_matrix:.2g} s each") + (f"; its last step failed: {self.why}" if self.why else "")
 
 
 def tangent_predictor(spec, options, start, previous=None):
