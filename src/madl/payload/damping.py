@@ -22,6 +22,7 @@ import math
 import time
 
 from madl.errors import InputError
+from madl.ocp.indirect.branch import HOMOTOPY_BUDGET_S, HOMOTOPY_FIRST_STEP, HOMOTOPY_STEPS
 from madl.ocp.result import SolveStatus, Trajectory
 from madl.payload.result import Attempt, SeedRoute
 
@@ -32,15 +33,9 @@ __all__ = ["damped_touch_evaluator", "descend_damping", "solve_configured", "dam
 # the next step is to the model's own damping. Measured on case 1, two modes per link, from β = 1.2e-4 s at 3 kg:
 # 3e-5, 1.9e-6, 9.4e-8 and 0 s converged, 4 solves (with r = 0.5 first: 5)
 FIRST_RATIO, SMALLEST_RATIO, STALLED_RATIO, NEGLIGIBLE_FRACTION = 0.25, 0.05, 0.97, 2e-4
-# where those steps stall, pseudo-arclength in μ = 1 − β/β_stalled takes over (:func:`_follow_to_zero`), its first
-# step this. Measured at 1.0 kg (two modes per link, from 1.78e-5 s): the damped extremal turns back at 1.71e-5 s,
-# μ = 0.04 away
-FIRST_ARCLENGTH_STEP = 0.05
-# ... and at most this many steps (failed ones too) and seconds of Newton matrices, as the continuation estimates
-# them (:func:`~madl.ocp.indirect.branch.newton_matrix_seconds`), whichever comes first. Measured on case 1, two
-# modes per link, linear links at 1.5 kg: from the stall at 3.29e-6 s the extremal turns back at 8.77e-7 s, found at
-# step 63 (252 s of wall time), where the payload continuation's limit of 60 steps stopped 3 steps short of it
-ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = 120, 480.0
+# where those steps stall, pseudo-arclength in μ = 1 − β/β_stalled takes over (:func:`_follow_to_zero`), with the
+# model homotopies' first step and limits (measured here: madl.ocp.indirect.branch)
+FIRST_ARCLENGTH_STEP, ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = HOMOTOPY_FIRST_STEP, HOMOTOPY_STEPS, HOMOTOPY_BUDGET_S
 # the last solve's tolerance when it converged and missed the replay (:func:`solve_configured`)
 REPLAY_TOLERANCE_FACTOR = 0.25
 # ... on at most this many times the mesh nodes of the solve that missed (the solver's own limit, 600,000 unknowns,

@@ -46,7 +46,7 @@ from madl.ocp.indirect.collocation import BvpResult, _collocation, collocation_r
 from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix, newton_matrix_seconds
 from scipy.interpolate import CubicHermiteSpline
 
-__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "path_point", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "across_fold", "smallest_singular_value", "THETA",
+__all__ = ["BranchPoint", "PayloadBranch", "LighterBranch", "HomotopyBranch", "path_point", "BranchEnd", "BranchEndKind", "probe", "follow_branch", "across_fold", "smallest_singular_value", "THETA", "HOMOTOPY_FIRST_STEP", "HOMOTOPY_STEPS", "HOMOTOPY_BUDGET_S",
            "tangent_guess", "tangent_predictor", "TangentPredictors"]
 
 # the corrector goes on past its iteration limit while the squared norm of its correction falls by this factor
@@ -58,6 +58,13 @@ CONTRACTING = 0.3
 # Linear links did worse with it either way (touch_evaluator's second_order)
 SECOND_ORDER_REACH = 2.0
 THETA = 0.01  # weight of the solution's change against the payload's in the arclength (see the module docstring)
+# a model homotopy's continuation (:class:`HomotopyBranch` in μ, from where a route's natural steps stall: the added
+# damping of madl.payload.damping, the foreshortening of madl.ocp.indirect.homotopy): its first step, and at most this
+# many steps (failed ones too) and seconds of Newton matrices as :func:`newton_matrix_seconds` counts them, whichever
+# comes first. Measured on case 1, two modes per link: at 1.0 kg (from an added β of 1.78e-5 s) the damped extremal
+# turns back at 1.71e-5 s, μ = 0.04 away; linear links at 1.5 kg, from the stall at 3.29e-6 s, it turns back at
+# 8.77e-7 s, found at step 63 (252 s of wall time), where the payload continuation's limit of 60 steps stopped 3 short
+HOMOTOPY_FIRST_STEP, HOMOTOPY_STEPS, HOMOTOPY_BUDGET_S = 0.05, 120, 480.0
 
 
 class _Bordered:

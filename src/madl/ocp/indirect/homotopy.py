@@ -25,6 +25,7 @@ from typing import Callable
 
 from madl.config.schema import LinkModel
 from madl.errors import InputError
+from madl.ocp.indirect.branch import HOMOTOPY_BUDGET_S, HOMOTOPY_FIRST_STEP, HOMOTOPY_STEPS
 from madl.ocp.problem import OcpSpec
 from madl.ocp.result import SolveStatus, Trajectory
 
@@ -35,13 +36,11 @@ __all__ = ["solve_by_foreshortening", "ForeshorteningBranch", "FIRST_STEP", "MIN
 # three modes per link, damped, 0.5 kg (docs/case-studies.md): steps of 0.25 converged from 1 to 0.5, and
 # the basin narrows towards λ = 0 (0.125 -> 0 failed, 0.0625 -> 0.031 -> 0 converged)
 FIRST_STEP, MAX_STEP, MIN_STEP = 0.25, 0.5, 1.0 / 64
-# where those steps stall, pseudo-arclength in μ = 1 − λ/λ_stalled takes over (:func:`_follow_to_zero`), its first
-# step this, with at most this many steps (failed ones too) and seconds of Newton matrices as the continuation
-# counts them (:func:`~madl.ocp.indirect.branch.newton_matrix_seconds`), whichever comes first: the damping route's
-# limits (madl.payload.damping). Measured on case 1, two modes per link, undamped: at 0.5 kg the branch from the
-# stall at λ = 0.656 locates its fold within them; at 1.5 kg, where every step from λ = 1 fails, it does not
-# (docs/case-studies.md)
-FIRST_ARCLENGTH_STEP, ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = 0.05, 120, 480.0
+# where those steps stall, pseudo-arclength in μ = 1 − λ/λ_stalled takes over (:func:`_follow_to_zero`), with the
+# model homotopies' first step and limits (madl.ocp.indirect.branch). Measured on case 1, two modes per link,
+# undamped: at 0.5 kg the branch from the stall at λ = 0.656 locates its fold within them; at 1.5 kg, where every
+# step from λ = 1 fails, it does not (docs/case-studies.md)
+FIRST_ARCLENGTH_STEP, ARCLENGTH_STEPS, ARCLENGTH_BUDGET_S = HOMOTOPY_FIRST_STEP, HOMOTOPY_STEPS, HOMOTOPY_BUDGET_S
 
 def solve_by_foreshortening(spec: OcpSpec, options, progress: Callable[[str], None] | None = None) -> Trajectory:
     """Solve the linear-links ``spec`` from the nonlinear links' optimum continued to λ = 0 (see the module).
