@@ -32,6 +32,7 @@ from madl.errors import InputError, MadlError
 from madl.io.jsonio import dumps
 from madl.ocp.method import Method
 from madl.payload.result import Criterion, SearchMethod
+from madl.payload.switch import FoldSide
 
 __all__ = ["app", "main"]
 
@@ -371,6 +372,11 @@ def payload(
         0, "--past-failures", help="touch, bisection: step over at most this many payloads whose solves fail while "
         "bracketing, and go on to a bound above them (the result then names them and exits 1); 0, the paper's: a "
         "failed solve ends the search"),
+    switch_at_fold: Optional[FoldSide] = typer.Option(
+        None, "--switch-at-fold", case_sensitive=False, help="touch: start on another extremal: the --m-min "
+        "solution's branch followed lighter (or heavier) past its first fold and back to --m-min on the far side; "
+        "the result compares the two extremals there (case 1 at two modes per link, --m-min 1.5, lighter: about "
+        "20 min to switch)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
@@ -397,8 +403,9 @@ def payload(
                         f"--criterion feasible (touch searches are chosen by --search)"))
     if starts > 1 and seed is not None:
         fail(InputError(f"--seed {seed.value}: seeds indirect solves; --starts {starts} solves the feasible NLP"))
-    if starts > 1 and (past_failures or damping_homotopy is not None):
-        flag = f"--past-failures {past_failures}" if past_failures else f"--damping-homotopy {damping_homotopy:g}"
+    if starts > 1 and (past_failures or damping_homotopy is not None or switch_at_fold is not None):
+        flag = (f"--past-failures {past_failures}" if past_failures else f"--damping-homotopy {damping_homotopy:g}"
+                if damping_homotopy is not None else f"--switch-at-fold {switch_at_fold.value}")
         fail(InputError(f"{flag}: a choice of the touch search; --starts {starts} solves the feasible NLP"))
     if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:
         fail(InputError(f"--starts {starts}: the continuation has one start (--m-min); starts are of the feasible NLP "
@@ -417,7 +424,7 @@ def payload(
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
                                   scan_max=scan_max, compile=compile_, seed=None if seed is None else seed.seed(),
                                   damping_homotopy=damping_homotopy, past_failures=past_failures,
-                                  progress=lambda text: status.update(text + " …"))
+                                  switch_at_fold=switch_at_fold, progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:
             summary["files"] = write_payload_folder(out_dir, study, formats)

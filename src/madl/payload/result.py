@@ -60,6 +60,7 @@ class SeedRoute(enum.Enum):
     DEFAULT_AFTER_FAILURES = "default_seed_after_failures"  # the default seed, after the warm start and continuation failed
     ARCLENGTH = "arclength"  # pseudo-arclength continuation of the extremal, after natural continuation failed
     OTHER_EXTREMAL = "other_extremal"  # the direct solver from the straight line, then the indirect one from it
+    ACROSS_FOLD = "across_fold"  # the first solve's branch followed past a fold and back (madl.payload.switch)
     DAMPING = "damping_homotopy"  # the damped links' branch continued in m, then the added damping taken to zero
     NLP = "nlp"  # the feasible NLP, m_p a variable
     POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload, or the continuation's last one on a refined mesh
@@ -215,6 +216,15 @@ class PayloadResult:
                     if a.allowed and a.route not in others and a.payload_kg <= first.payload_kg]
         return max(on_start) if on_start else None
 
+    @property
+    def fold_switch(self) -> dict | None:
+        """When the search started across a fold (:mod:`madl.payload.switch`): the fold's payload, and the two
+        extremals' costs at the first payload (:func:`~madl.payload.switch.switch_record`); else None."""
+        first = self.attempts[0] if self.attempts else None
+        if first is None or first.route is not SeedRoute.ACROSS_FOLD or first.trajectory is None:
+            return None
+        return first.trajectory.solver_stats.get("fold_switch")
+
     def summary(self) -> dict:
         best = self.best
         return jsonable({
@@ -231,6 +241,7 @@ class PayloadResult:
             "branch_ends": [end.summary() for end in dict.fromkeys(  # each located end once, in order
                 a.branch_end for a in self.attempts if a.branch_end is not None)],
             "start_extremal_payload_max_kg": self.start_extremal_payload_max_kg,
+            "fold_switch": self.fold_switch,
             "extremals_met": sorted({a.extremal.kind.value for a in self.attempts if a.extremal is not None}),
             "failed_at_kg": self.failed_at_kg,
             "unsolved_below_kg": list(self.unsolved_below_kg),

@@ -137,6 +137,7 @@ def find_madl(
     seed=None,
     damping_homotopy: float | None = None,
     past_failures: int = 0,
+    switch_at_fold=None,
     progress: Callable[[str], None] | None = None,
 ) -> PayloadStudy:
     """The maximum allowable dynamic load of ``spec``'s task.
@@ -173,6 +174,11 @@ def find_madl(
         Touch, bisection: step over at most this many payloads whose solves fail while bracketing
         (:func:`~madl.payload.search.search_bisection`); the result is then ``PAST_FAILURES``, not a success,
         and names them. 0 (the paper's): a failed solve ends the bracket.
+    switch_at_fold
+        Touch, indirect: a :class:`~madl.payload.switch.FoldSide`. The search starts on the extremal across the
+        first fold of the m_min solution's branch on that side, back at m_min on the fold's far side
+        (:func:`~madl.payload.switch.switched_evaluator`), and goes on from there; the result's ``fold_switch``
+        compares the two extremals at m_min. None (the default): the extremal the first solve lands on.
     """
     from madl.ocp.solve import options_for
 
@@ -195,6 +201,20 @@ def find_madl(
     if damping_homotopy is not None and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
         raise InputError(f"damping_homotopy = {damping_homotopy} s: a route of the touch search with the indirect "
                          f"method (criterion = touch, method = indirect)")
+    if switch_at_fold is not None:
+        from madl.payload.switch import FoldSide
+
+        if not isinstance(switch_at_fold, FoldSide):
+            raise InputError(f"switch_at_fold = {switch_at_fold!r}: must be a madl.payload.switch.FoldSide "
+                             f"(lighter or heavier), or None")
+        if not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
+            raise InputError(f"switch_at_fold = {switch_at_fold.value}: a start of the touch search with the indirect "
+                             f"method (criterion = touch, method = indirect)")
+        if damping_homotopy is not None or scan:
+            what = (f"damping_homotopy = {damping_homotopy} s" if damping_homotopy is not None
+                    else f"scan = {scan}")
+            raise InputError(f"switch_at_fold = {switch_at_fold.value} with {what}: the switch starts the plain "
+                             f"search's first payload; use one or the other")
     if criterion is Criterion.FEASIBLE and search is SearchMethod.CONTINUATION:
         if starts != 1:
             raise InputError(f"starts = {starts}: the continuation has one start (the smallest payload); starts are "
@@ -241,6 +261,12 @@ def find_madl(
                                           added_kelvin_voigt=damping_homotopy)
     else:
         evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded))
+    if switch_at_fold is not None:
+        from madl.payload.switch import switched_evaluator
+
+        say(f"touch: the extremal across a fold of the {m_min:g} kg branch ({switch_at_fold.value})")
+        evaluate = switched_evaluator(evaluate, spec, options_for(method, compile=compile, intervals=intervals,
+                                                                  **seeded), switch_at_fold)
     scanned: list[Attempt] = []
     for m in np.linspace(m_min, scan_max, scan) if scan else ():
         attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)
@@ -252,4 +278,8 @@ def find_madl(
     else:
         result = search_bisection(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report,
                                   past_failures=past_failures)
+    if switch_at_fold is not None:
+        from madl.payload.switch import with_switch_note
+
+        result = with_switch_note(result)
     return PayloadStudy(spec, result, scan=scanned)

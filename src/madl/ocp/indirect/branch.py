@@ -560,8 +560,9 @@ class BranchEnd:
                 "time_s": self.time_s, "message": self.message}
 
 
-def _fold_payload(points: list[BranchPoint]) -> float:
-    """The largest payload of the branch near its turn: the vertex of the parabola m(s) through 3 points."""
+def fold_value(points: list[BranchPoint]) -> float:
+    """The largest value of the branch near its turn: the vertex of the parabola m(s) through 3 points (a payload
+    for a PayloadBranch, the payload shed for a LighterBranch)."""
     i = max(range(len(points)), key=lambda k: points[k].m)
     lo, hi = max(0, i - 1), min(len(points), i + 2)
     pts = points[lo:hi]
@@ -640,7 +641,7 @@ def follow_branch(branch: PayloadBranch, target: float, *, first_step: float, ma
                 f"{point.tau_m:.1e}; smallest singular value of the Newton matrix {sig:.2e}, "
                 f"{_ratio(sig, sigma0):.2g} of its value at {at(first.m)}): it does not exist {branch.beyond}"), branch
         if point.tau_m < 0:  # the payload turned back: a fold
-            m_fold = _fold_payload(branch.points)
+            m_fold = fold_value(branch.points)
             near = min(branch.points, key=lambda p: abs(p.m - m_fold))
             sig = branch.sigma_min(near)
             return None, BranchEnd(

@@ -1,0 +1,120 @@
+"""A touch search that starts on another extremal: the one across a fold of the first payload's branch (issue 16).
+
+Minimum effort with flexible links has several extremals at one payload, and the touch search follows the one its
+first solve lands on. At two modes per link on case 1 (bundled basis, nonlinear links) the default seed at 1.5 kg
+lands on a smooth extremal; followed lighter, its branch turns back at 1.2684 kg, and back at 1.5 kg on the fold's
+far side lies a vibrating extremal, 0.43 % cheaper (docs/case-studies.md, *Which extremal carries 3.648 kg*). The
+paper's MADL is that of the optimal motion, so a user needs the touch MADL of that one too.
+
+:func:`switched_evaluator` wraps a touch evaluator: its first payload is solved as usual, that solution's branch is
+followed past its first fold in the direction asked for and back to the same payload on the far side
+(:func:`madl.ocp.indirect.branch.across_fold`), and the problem is solved there from the branch's point. Every later
+payload is the wrapped evaluator's, warm-started from the attempts so far, which now lie on the far side's extremal.
+The first attempt's route is ``SeedRoute.ACROSS_FOLD``, and its trajectory's ``solver_stats["fold_switch"]`` says
+where the fold was and how the two extremals compare at the first payload (:func:`switch_record`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import time
+
+from madl.errors import MadlError
+from madl.payload.result import Attempt, PayloadResult, SeedRoute
+
+__all__ = ["FoldSide", "SwitchError", "switched_evaluator", "switch_record", "with_switch_note", "SWITCH_FIRST_STEP",
+           "SWITCH_MAX_STEPS", "SWITCH_BUDGET_S"]
+
+# the arclength limits of the switch: measured on case 1, two modes per link, the 1.5 kg smooth extremal needs 113
+# points (20 min) to pass its fold at 1.2684 kg and come back (`benchmarks/undamped_branch.py --across-fold`)
+SWITCH_FIRST_STEP = 1.0 / 64
+SWITCH_MAX_STEPS = 400
+SWITCH_BUDGET_S = 5000.0
+
+
+class FoldSide(enum.Enum):
+    """Which way the first payload's branch is followed to find the fold to switch at."""
+
+    LIGHTER = "lighter"
+    HEAVIER = "heavier"
+
+
+class SwitchError(MadlError):
+    """No other extremal was reached across a fold: the branch met no fold within its limits, or turned again, or
+    came back onto the start's own solution (the message says which)."""
+
+
+def switch_record(fold_kg: float, side: FoldSide, points: int, start: Attempt, far: Attempt) -> dict:
+    """What the switch did: the fold's payload [kg], the side followed, the branch's points, and the start's and
+    far side's costs and flexural-energy ratios ρ at the first payload (the far side cheaper when ``cost_change``
+    < 0)."""
+    def rho(a):
+        return None if a.extremal is None else a.extremal.ratio
+
+    return {"fold_payload_kg": fold_kg, "side": side.value, "points": points, "start_cost": start.cost,
+            "start_extremal_ratio": rho(start), "start_max_torque_ratio": start.max_torque_ratio,
+            "cost": far.cost, "cost_change": far.cost - start.cost, "extremal_ratio": rho(far)}
+
+
+def switched_evaluator(evaluate, spec, options, side: FoldSide, *, first_step: float = SWITCH_FIRST_STEP,
+                       max_steps: int = SWITCH_MAX_STEPS, budget_s: float = SWITCH_BUDGET_S):
+    """The touch evaluator ``evaluate`` whose first payload is the extremal across a fold (module docstring).
+
+    ``spec`` is the touch problem (its bounds are dropped for the branch), ``options`` the IndirectOptions of the
+    solves. The first call without a converged neighbour does the switch; if the first solve fails, that attempt
+    is returned as it is (the search then reports it). Raises :class:`SwitchError` when no far side is reached
+    (nothing is silently searched on the start's extremal instead).
+    """
+    from madl.ocp.indirect.branch import LighterBranch, PayloadBranch, across_fold, fold_value
+    from madl.ocp.solve import solve
+
+    if not isinstance(side, FoldSide):
+        raise TypeError(f"side = {side!r}: must be a FoldSide (lighter or heavier)")
+    base = spec.with_bounds(False)
+    done = False
+
+    def switched(m: float, near: Attempt | None) -> Attempt:
+        nonlocal done
+        if done or near is not None:
+            return evaluate(m, near)
+        done = True
+        started = time.perf_counter()
+        first = evaluate(m, None)
+        if not first.converged:
+            return first
+        kind = LighterBranch if side is FoldSide.LIGHTER else PayloadBranch
+        try:
+            branch = kind(base.with_payload(m), options, first.trajectory)
+        except RuntimeError as exc:
+            raise SwitchError(f"switch at a fold from {m:g} kg ({side.value}): the continuation does not start: "
+                              f"{exc}") from None
+        point, why = across_fold(branch, first_step=first_step, max_steps=max_steps, budget_s=budget_s)
+        if point is None:
+            raise SwitchError(f"switch at a fold from {m:g} kg ({side.value}): no other extremal reached: {why}")
+        value = fold_value(branch.points)  # the payload, or for a lighter branch the payload shed
+        fold_kg = branch.payload_at(value) if side is FoldSide.LIGHTER else value
+        traj = solve(base.with_payload(m), options, guess=branch.guess_at(point, like=first.trajectory),
+                     raise_on_failure=False)
+        far = Attempt.of(m, traj, SeedRoute.ACROSS_FOLD, n_solves=first.n_solves + 1,
+                         solve_time_s=time.perf_counter() - started, model=spec.model)
+        record = switch_record(fold_kg, side, len(branch.points), first, far)
+        traj = dataclasses.replace(traj, solver_stats={**traj.solver_stats, "fold_switch": record})
+        return dataclasses.replace(far, trajectory=traj)
+
+    return switched
+
+
+def with_switch_note(result: PayloadResult) -> PayloadResult:
+    """``result`` with its message saying which extremal the search ran on (when its first attempt switched)."""
+    record = result.fold_switch
+    if record is None:
+        return result
+    first = result.attempts[0]
+    change = record["cost_change"]
+    rel = change / record["start_cost"] if record["start_cost"] else float("nan")
+    note = (f"on the extremal across the fold at {record['fold_payload_kg']:.5g} kg ({record['side']}) of the first "
+            f"payload's branch: at {first.payload_kg:g} kg it costs {record['cost']:.6g}, "
+            f"{'less' if change < 0 else 'more'} than the first solve's {record['start_cost']:.6g} by "
+            f"{abs(rel):.2%}")
+    return dataclasses.replace(result, message=f"{result.message}; {note}")

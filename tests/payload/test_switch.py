@@ -1,0 +1,109 @@
+"""The touch search started on the extremal across a fold (madl.payload.switch, issue 16 item 2).
+
+The problem is test_branches.py's one linear flexible link, whose smooth extremal turns back at 1.3723 kg: below
+that fold two extremals exist at each payload, about 6.6e-5 of the cost apart (test_branches.py measures it by
+hand). At 1.362 kg the default seed lands on the dearer one, the fold's far side (measured: 33.75673 against
+33.75450), so a search switched heavier at that fold starts on the cheaper one. Both are checked against that
+cheaper extremal solved independently, by warm starts from 0.5 kg, which natural continuation keeps on it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from madl.errors import InputError
+from madl.ocp.indirect import IndirectOptions
+from madl.ocp.method import Method
+from madl.ocp.solve import solve
+from madl.payload.result import PayloadStatus, SeedRoute
+from madl.payload.search import touch_evaluator
+from madl.payload.study import find_madl
+from madl.payload.switch import FoldSide, SwitchError, switched_evaluator
+from tests.payload.test_branches import OPTIONS, _spec
+
+M_START, M_MAX = 1.362, 1.366
+
+
+@pytest.fixture(scope="module")
+def cheaper():
+    """The extremal natural continuation follows from 0.5 kg, at 1.362 and 1.366 kg (warm starts)."""
+    spec = _spec()
+    traj = solve(spec.with_payload(0.5), OPTIONS)
+    out = {}
+    for m in (1.0, 1.25, M_START, M_MAX):
+        traj = solve(spec.with_payload(m), OPTIONS, guess=traj)
+        out[m] = traj
+    return out
+
+
+def _same(a, b, rel=1e-6):
+    """Same extremal: equal costs to ``rel``, and initial costates within 1e-3 of their scale (the two sides'
+    differ by about 8e-3 at 1.362 kg)."""
+    scale = np.max(np.abs(b.lam[:, 0]))
+    return (abs(a.cost - b.cost) <= rel * abs(b.cost)
+            and np.max(np.abs(a.lam[:, 0] - b.lam[:, 0])) <= 1e-3 * scale)
+
+
+def _search(**kw):
+    return find_madl(_spec(bounds=True), m_min=M_START, step=1.0, e=0.02, m_max=M_MAX, compile=False, **kw)
+
+
+def test_the_search_starts_across_the_fold_and_stays_on_that_extremal(cheaper):
+    study = _search(switch_at_fold=FoldSide.HEAVIER)
+    res = study.result
+    assert res.status is PayloadStatus.M_MAX, res.message
+    first, last = res.attempts[0], res.attempts[-1]
+    assert first.route is SeedRoute.ACROSS_FOLD and first.converged and first.payload_kg == M_START
+    # the record: the fold located where test_branches.py locates it; the default seed's solution, dearer
+    record = res.fold_switch
+    assert 1.367 < record["fold_payload_kg"] < 1.38
+    assert record["side"] == "heavier" and record["points"] > 3
+    by_default = solve(_spec().with_payload(M_START), OPTIONS)
+    assert record["start_cost"] == pytest.approx(by_default.cost, rel=1e-9)
+    assert record["cost"] == first.cost
+    assert -2e-4 * first.cost < record["cost_change"] < -1e-5 * first.cost
+    # the first and the last payload's solutions are the cheaper extremal, solved on its own
+    assert _same(first.trajectory, cheaper[M_START]) and not _same(by_default, cheaper[M_START])
+    assert last.payload_kg == pytest.approx(M_MAX) and last.converged and last.route is not SeedRoute.ACROSS_FOLD
+    assert _same(last.trajectory, cheaper[M_MAX])
+    # every reported solution is replayed
+    assert res.trajectory.replay.h <= study.spec.epsilon
+    # said in the message and the summary
+    assert "on the extremal across the fold at 1.37" in res.message and "less than the first solve's" in res.message
+    assert res.summary()["fold_switch"]["fold_payload_kg"] == record["fold_payload_kg"]
+    assert res.summary()["attempts"][0]["route"] == "across_fold"
+
+
+def test_without_the_switch_the_search_stays_on_the_default_seed_s_extremal(cheaper):
+    res = _search().result
+    assert res.fold_switch is None and res.summary()["fold_switch"] is None
+    assert res.attempts[0].route is SeedRoute.DEFAULT
+    # the contrast to the test above: the dearer extremal at the last payload too
+    last = res.attempts[-1]
+    assert last.converged and not _same(last.trajectory, cheaper[M_MAX]) and last.cost > cheaper[M_MAX].cost
+
+
+def test_a_switch_that_meets_no_fold_raises_and_names_why():
+    spec = _spec(bounds=True)
+    evaluate = switched_evaluator(touch_evaluator(spec, OPTIONS), spec, OPTIONS, FoldSide.LIGHTER, max_steps=2)
+    with pytest.raises(SwitchError, match=r"from 1\.362 kg \(lighter\): no other extremal reached: 2 steps, the most "
+                                          r"allowed .*no fold met"):
+        evaluate(M_START, None)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"switch_at_fold": "lighter"}, "must be a madl.payload.switch.FoldSide"),
+    ({"switch_at_fold": FoldSide.LIGHTER, "method": Method.DIRECT}, "indirect method"),
+    ({"switch_at_fold": FoldSide.LIGHTER, "damping_homotopy": 1e-4}, "with damping_homotopy = 0.0001 s"),
+    ({"switch_at_fold": FoldSide.LIGHTER, "scan": 4}, "with scan = 4"),
+])
+def test_the_switch_rejects_what_it_cannot_start(kw, match):
+    with pytest.raises(InputError, match=match):
+        find_madl(_spec(bounds=True), m_min=M_START, compile=False, **kw)
+
+
+def test_the_side_must_be_a_fold_side():
+    spec = _spec(bounds=True)
+    with pytest.raises(TypeError, match="side = 'up'"):
+        switched_evaluator(touch_evaluator(spec, OPTIONS), spec, IndirectOptions(compile=False), "up")
