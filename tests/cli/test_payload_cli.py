@@ -131,3 +131,16 @@ def test_damping_homotopy_is_refused_where_it_cannot_apply(tmp_path):
     assert res.exit_code == 1 and "a route of the touch search with the indirect method" in res.output
     res = runner.invoke(app, ["payload", cfg, "--damping-homotopy", "nan"])
     assert res.exit_code == 1 and "must be > 0 s" in res.output
+
+
+def test_switch_at_fold_is_refused_where_it_cannot_start(tmp_path):
+    cfg = _config(tmp_path)
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--starts", "2", "--switch-at-fold", "lighter"])
+    assert res.exit_code == 1 and "--switch-at-fold lighter: a choice of the touch search" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--method", "direct", "--switch-at-fold", "heavier"])
+    assert res.exit_code == 1 and "switch_at_fold = heavier: a start of the touch search with the indirect" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--switch-at-fold", "lighter", "--scan"])
+    assert res.exit_code == 1 and "with scan = 8" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--switch-at-fold", "sideways"])
+    assert res.exit_code == 2 and "lighter" in res.output
+    assert "Traceback" not in res.output

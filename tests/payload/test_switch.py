@@ -84,6 +84,33 @@ def test_without_the_switch_the_search_stays_on_the_default_seed_s_extremal(chea
     assert last.converged and not _same(last.trajectory, cheaper[M_MAX]) and last.cost > cheaper[M_MAX].cost
 
 
+def test_the_note_says_where_the_search_may_have_left_the_extremal():
+    """A later payload decided by the default seed after failed continuation may lie on another extremal."""
+    import types
+
+    from madl.ocp.result import SolveStatus
+    from madl.payload.result import Attempt, Criterion, PayloadResult, SearchMethod
+    from madl.payload.switch import with_switch_note
+
+    record = {"fold_payload_kg": 1.2684, "side": "lighter", "points": 113, "start_cost": 180.689424,
+              "cost": 179.911689, "cost_change": 179.911689 - 180.689424}
+
+    def attempt(m, route):
+        return Attempt(payload_kg=m, status=SolveStatus.SUCCESS, route=route, max_torque_ratio=0.9,
+                       trajectory=types.SimpleNamespace(solver_stats={"fold_switch": record}))
+
+    def result(*routes):
+        tried = [attempt(1.5, SeedRoute.ACROSS_FOLD)] + [attempt(2.0 + 0.5 * k, r) for k, r in enumerate(routes)]
+        return with_switch_note(PayloadResult(2.5, Criterion.TOUCH, SearchMethod.BISECTION, 0.1, tried, 1.0,
+                                              PayloadStatus.BOUND, "2.5 kg"))
+
+    plain = result(SeedRoute.CONTINUATION, SeedRoute.WARM).message
+    assert "across the fold at 1.2684 kg (lighter)" in plain and "less than the first solve's 180.689 by 0.43%" in plain
+    assert "may have left" not in plain
+    left = result(SeedRoute.CONTINUATION, SeedRoute.DEFAULT_AFTER_FAILURES).message
+    assert "it may have left that extremal at 2.5 kg" in left and "default_seed_after_failures" in left
+
+
 def test_a_switch_that_meets_no_fold_raises_and_names_why():
     spec = _spec(bounds=True)
     evaluate = switched_evaluator(touch_evaluator(spec, OPTIONS), spec, OPTIONS, FoldSide.LIGHTER, max_steps=2)

@@ -117,4 +117,16 @@ def with_switch_note(result: PayloadResult) -> PayloadResult:
             f"payload's branch: at {first.payload_kg:g} kg it costs {record['cost']:.6g}, "
             f"{'less' if change < 0 else 'more'} than the first solve's {record['start_cost']:.6g} by "
             f"{abs(rel):.2%}")
+    # a payload whose continuation failed and which a solve from no neighbour decided may lie on another extremal
+    # (the touch evaluator's default seed or direct solver): the user must see that the search may have left it
+    left = [a for a in result.attempts if a.converged and a.route in _ELSEWHERE]
+    if left:
+        where = min(left, key=lambda a: a.payload_kg)
+        note += (f"; it may have left that extremal at {where.payload_kg:.4g} kg, where the continuation failed and "
+                 f"a solve from no neighbour decided (route {where.route.value}): from there on the payloads may lie "
+                 f"on another extremal")
     return dataclasses.replace(result, message=f"{result.message}; {note}")
+
+
+# the touch evaluator's routes that start from no converged neighbour (madl.payload.search.touch_evaluator)
+_ELSEWHERE = (SeedRoute.DEFAULT_AFTER_FAILURES, SeedRoute.OTHER_EXTREMAL)
