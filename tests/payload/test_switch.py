@@ -9,6 +9,8 @@ cheaper extremal solved independently, by warm starts from 0.5 kg, which natural
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -109,6 +111,11 @@ def test_the_note_says_where_the_search_may_have_left_the_extremal():
     assert "may have left" not in plain
     left = result(SeedRoute.CONTINUATION, SeedRoute.DEFAULT_AFTER_FAILURES).message
     assert "it may have left that extremal at 2.5 kg" in left and "default_seed_after_failures" in left
+    # the far side's own solve failed: said so, and no comparison of costs is made
+    failed = dataclasses.replace(attempt(1.5, SeedRoute.ACROSS_FOLD), status=SolveStatus.NOT_CONVERGED)
+    msg = with_switch_note(PayloadResult(None, Criterion.TOUCH, SearchMethod.BISECTION, 0.1, [failed], 1.0,
+                                         PayloadStatus.NONE_ALLOWED, "even the smallest payload")).message
+    assert "that is the solve on the far side of the fold at 1.2684 kg (lighter)" in msg and "less" not in msg
 
 
 def test_a_switch_that_meets_no_fold_raises_and_names_why():

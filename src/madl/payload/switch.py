@@ -94,8 +94,9 @@ def switched_evaluator(evaluate, spec, options, side: FoldSide, *, first_step: f
             raise SwitchError(f"switch at a fold from {m:g} kg ({side.value}): no other extremal reached: {why}")
         value = fold_value(branch.points)  # the payload, or for a lighter branch the payload shed
         fold_kg = branch.payload_at(value) if side is FoldSide.LIGHTER else value
-        traj = solve(base.with_payload(m), options, guess=branch.guess_at(point, like=first.trajectory),
-                     raise_on_failure=False)
+        # with its payload tangent, as the touch evaluator's own solves (the next warm start is predicted along it)
+        traj = solve(base.with_payload(m), dataclasses.replace(options, payload_slope=True),
+                     guess=branch.guess_at(point, like=first.trajectory), raise_on_failure=False)
         far = Attempt.of(m, traj, SeedRoute.ACROSS_FOLD, n_solves=first.n_solves + 1,
                          solve_time_s=time.perf_counter() - started, model=spec.model)
         record = switch_record(fold_kg, side, len(branch.points), first, far)
@@ -111,6 +112,10 @@ def with_switch_note(result: PayloadResult) -> PayloadResult:
     if record is None:
         return result
     first = result.attempts[0]
+    if not first.converged:
+        return dataclasses.replace(result, message=(
+            f"{result.message}; that is the solve on the far side of the fold at {record['fold_payload_kg']:.5g} kg "
+            f"({record['side']}) of the first payload's branch, from the branch's point"))
     change = record["cost_change"]
     rel = change / record["start_cost"] if record["start_cost"] else float("nan")
     note = (f"on the extremal across the fold at {record['fold_payload_kg']:.5g} kg ({record['side']}) of the first "
