@@ -63,7 +63,7 @@ def test_the_search_starts_across_the_fold_and_stays_on_that_extremal(cheaper):
     assert record["side"] == "heavier" and record["points"] > 3
     by_default = solve(_spec().with_payload(M_START), OPTIONS)
     assert record["start_cost"] == pytest.approx(by_default.cost, rel=1e-9)
-    assert record["cost"] == first.cost
+    assert cheaper[M_START].cost < by_default.cost
     assert -2e-4 * first.cost < record["cost_change"] < -1e-5 * first.cost
     # the first and the last payload's solutions are the cheaper extremal, solved on its own
     assert _same(first.trajectory, cheaper[M_START]) and not _same(by_default, cheaper[M_START])
@@ -137,7 +137,37 @@ def test_the_switch_rejects_what_it_cannot_start(kw, match):
         find_madl(_spec(bounds=True), m_min=M_START, compile=False, **kw)
 
 
-def test_the_side_must_be_a_fold_side():
+def test_the_switch_s_own_input_is_checked_before_any_solve():
     spec = _spec(bounds=True)
-    with pytest.raises(TypeError, match="side = 'up'"):
-        switched_evaluator(touch_evaluator(spec, OPTIONS), spec, IndirectOptions(compile=False), "up")
+    evaluate = touch_evaluator(spec, OPTIONS)
+    with pytest.raises(InputError, match="side = 'up': must be a madl.payload.switch.FoldSide"):
+        switched_evaluator(evaluate, spec, IndirectOptions(compile=False), "up")
+    with pytest.raises(InputError, match="max_steps = 0"):
+        switched_evaluator(evaluate, spec, OPTIONS, FoldSide.LIGHTER, max_steps=0)
+
+
+def test_a_far_side_that_converges_back_onto_the_start_is_an_error(monkeypatch):
+    """The far side's point replaced by the start's own: the solve from it lands on the start, and the switch says so
+    instead of searching on the start's extremal as if it were another."""
+    import madl.ocp.indirect.branch as branch_module
+
+    monkeypatch.setattr(branch_module, "across_fold", lambda branch, **kw: (branch.points[0], ""))
+    spec = _spec(bounds=True)
+    evaluate = switched_evaluator(touch_evaluator(spec, OPTIONS), spec, OPTIONS, FoldSide.HEAVIER)
+    with pytest.raises(SwitchError, match=r"from 1\.362 kg \(heavier\): the solve from the far side's point .* "
+                                          r"converged back onto the start's own solution"):
+        evaluate(M_START, None)
+
+
+@pytest.mark.parametrize("side, expected", [(FoldSide.HEAVIER, 1.3723), (FoldSide.LIGHTER, 1.5 - 0.2316)])
+def test_the_fold_s_payload_on_either_side(side, expected):
+    """A branch whose value peaks at 0.2316 near its turn (a parabola through its points): heavier, that is the
+    payload; lighter, the value is the payload shed from 1.5 kg, so the fold is at 1.2684 kg, below the start."""
+    import types
+
+    from madl.payload.switch import fold_payload_kg
+
+    top = 1.3723 if side is FoldSide.HEAVIER else 0.2316
+    points = [types.SimpleNamespace(arclength=s, m=top - 0.5 * (s - 0.3) ** 2) for s in np.linspace(0.0, 0.6, 7)]
+    branch = types.SimpleNamespace(points=points, payload_at=lambda value: 1.5 - value)
+    assert fold_payload_kg(branch, side) == pytest.approx(expected, abs=1e-12)

@@ -375,8 +375,8 @@ def payload(
     switch_at_fold: Optional[FoldSide] = typer.Option(
         None, "--switch-at-fold", case_sensitive=False, help="touch: start on another extremal: the --m-min "
         "solution's branch followed lighter (or heavier) past its first fold and back to --m-min on the far side; "
-        "the result compares the two extremals there (case 1 at two modes per link, --m-min 1.5, lighter: about "
-        "20 min to switch)"),
+        "the result compares the two extremals there (indirect; not with --scan or --damping-homotopy; case 1 at "
+        "two modes per link, --m-min 1.5, lighter: about 20 min to switch)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",

@@ -65,6 +65,13 @@ class SeedRoute(enum.Enum):
     NLP = "nlp"  # the feasible NLP, m_p a variable
     POLISH = "polish"  # a fixed-payload bounded solve at the NLP's payload, or the continuation's last one on a refined mesh
 
+    @property
+    def from_no_neighbour(self) -> bool:
+        """A touch attempt decided, after its continuation failed, by a solve that starts from no converged
+        neighbour (the default seed, or the direct solver from the straight line): it may lie on another extremal
+        than the one the search was following."""
+        return self in (SeedRoute.OTHER_EXTREMAL, SeedRoute.DEFAULT_AFTER_FAILURES)
+
 
 @dataclass(frozen=True)
 class Attempt:
@@ -205,15 +212,15 @@ class PayloadResult:
         """The largest allowed payload on the extremal the search started on, when that one ended at a fold.
 
         Beyond the fold that extremal does not exist, so there the search's MADL (``payload_max_kg``) is
-        that of another extremal; this is the one of the first, reported beside it (None: no fold).
+        that of another extremal; this is the one of the first, reported beside it (None: no fold). A search
+        switched at a fold (``fold_switch``) started on the far side's extremal: this is that one's.
         """
         folds = [a.branch_end for a in self.attempts if a.branch_end is not None and a.branch_end.kind.value == "fold"]
         if not folds:
             return None
         first = min(folds, key=lambda end: end.payload_kg)
-        others = (SeedRoute.OTHER_EXTREMAL, SeedRoute.DEFAULT_AFTER_FAILURES)
         on_start = [a.payload_kg for a in self.attempts
-                    if a.allowed and a.route not in others and a.payload_kg <= first.payload_kg]
+                    if a.allowed and not a.route.from_no_neighbour and a.payload_kg <= first.payload_kg]
         return max(on_start) if on_start else None
 
     @property

@@ -411,7 +411,7 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
         Attempts reached by warm starts and continuation from the first payload are on one extremal;
         one found by the other-extremal route (and those continued from it) may not be, so no fold applies.
         """
-        if near.route in (SeedRoute.OTHER_EXTREMAL, SeedRoute.DEFAULT_AFTER_FAILURES):
+        if near.route.from_no_neighbour:
             return None
         for fold in folds:
             if near.payload_kg < fold.payload_kg < m:
