@@ -141,6 +141,12 @@ def test_switch_at_fold_is_refused_where_it_cannot_start(tmp_path):
     assert res.exit_code == 1 and "switch_at_fold = heavier: a start of the touch search with the indirect" in res.output
     res = runner.invoke(app, ["payload", cfg, "--switch-at-fold", "lighter", "--scan"])
     assert res.exit_code == 1 and "with scan = 8" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--starts", "2", "--arclength-steps", "400"])
+    assert res.exit_code == 1 and "--arclength-steps 400: a choice of the touch search" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--criterion", "feasible", "--arclength-budget", "900"])
+    assert res.exit_code == 1 and "arclength_budget_s = 900.0: a limit of the touch search's continuation" in res.output
+    res = runner.invoke(app, ["payload", cfg, "--arclength-steps", "0"])
+    assert res.exit_code == 1 and "arclength_steps = 0: must be a whole number of steps >= 1" in res.output
     res = runner.invoke(app, ["payload", cfg, "--switch-at-fold", "sideways"])
     assert res.exit_code == 2 and "lighter" in res.output
     assert "Traceback" not in res.output

@@ -189,6 +189,18 @@ def test_without_other_extremals_the_search_reports_the_branch_end():
     assert summary["branch_ends"][0]["kind"] == "fold"
 
 
+def test_the_touch_search_s_arclength_limits_reach_its_continuation():
+    """The same search as above with its continuation cut to 2 steps: it stalls short of the fold it locates with
+    the default limits, and says which limit ended it."""
+    spec = _spec(bounds=True)
+    evaluate = touch_evaluator(spec, OPTIONS, other_extremal=False, arclength_steps=2)
+    res = search_bisection(evaluate, m_min=1.25, step=0.25, e=0.02, max_jump=0.25)
+    ends = [a.branch_end for a in res.attempts if a.branch_end is not None]
+    assert ends and all(end.kind is BranchEndKind.STALLED for end in ends), [end.message for end in ends]
+    assert "2 steps, the most allowed" in ends[0].message
+    assert res.status is PayloadStatus.FAILED_SOLVE and res.payload_max_kg < 1.3723
+
+
 def test_a_corrector_that_runs_away_is_a_failed_step_not_an_error(near_the_fold):
     """Measured on paper case 1 (linear, clamped-free): a diverging corrector reached m = −698 kg, where the
     payload check raised. A step whose corrector leaves its neighbourhood now fails, and the step shrinks."""
@@ -316,6 +328,11 @@ def test_the_new_switches_reject_what_is_not_a_boolean():
         touch_evaluator(_spec(bounds=True), OPTIONS, second_order="yes")
     with pytest.raises(InputError, match=r"IndirectOptions.payload_slope = 1: must be True or False"):
         IndirectOptions(payload_slope=1)
+    for bad, match in (({"arclength_steps": 2.5}, r"arclength_steps = 2.5: must be a whole number of steps >= 1"),
+                       ({"arclength_steps": True}, r"arclength_steps = True"),
+                       ({"arclength_budget_s": float("nan")}, r"arclength_budget_s = nan s: must be a finite number")):
+        with pytest.raises(InputError, match=match):
+            touch_evaluator(_spec(bounds=True), OPTIONS, **bad)
 
 
 def test_the_other_extremal_route_is_skipped_when_its_nlp_would_not_fit_in_memory(monkeypatch):

@@ -377,6 +377,12 @@ def payload(
         "solution's branch followed lighter (or heavier) past its first fold and back to --m-min on the far side; "
         "the result compares the two extremals there (indirect; not with --scan or --damping-homotopy; case 1 at "
         "two modes per link, --m-min 1.5, lighter: about 20 min to switch)"),
+    arclength_steps: Optional[int] = typer.Option(
+        None, "--arclength-steps", help="touch, indirect: most steps of each pseudo-arclength continuation in the "
+        "payload (default 60); raise it, with --arclength-budget, for a branch that needs many points"),
+    arclength_budget: Optional[float] = typer.Option(
+        None, "--arclength-budget", help="touch, indirect: seconds of Newton matrices each pseudo-arclength "
+        "continuation may spend, by the reference machine's count, not the clock (default 180)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", parser=out_path, help="folder for summary.json, payload_attempts.csv, the trajectory at the maximum and figures"),
     force: ForceOption = False,
     figure_format: FigureFormatOption = "png",
@@ -403,10 +409,15 @@ def payload(
                         f"--criterion feasible (touch searches are chosen by --search)"))
     if starts > 1 and seed is not None:
         fail(InputError(f"--seed {seed.value}: seeds indirect solves; --starts {starts} solves the feasible NLP"))
-    if starts > 1 and (past_failures or damping_homotopy is not None or switch_at_fold is not None):
-        flag = (f"--past-failures {past_failures}" if past_failures else f"--damping-homotopy {damping_homotopy:g}"
-                if damping_homotopy is not None else f"--switch-at-fold {switch_at_fold.value}")
-        fail(InputError(f"{flag}: a choice of the touch search; --starts {starts} solves the feasible NLP"))
+    touch_only = [flag for flag, given in (
+        (f"--past-failures {past_failures}", bool(past_failures)),
+        (f"--damping-homotopy {damping_homotopy:g}" if damping_homotopy is not None else "", damping_homotopy is not None),
+        (f"--switch-at-fold {getattr(switch_at_fold, 'value', '')}", switch_at_fold is not None),
+        (f"--arclength-steps {arclength_steps}", arclength_steps is not None),
+        (f"--arclength-budget {arclength_budget:g}" if arclength_budget is not None else "", arclength_budget is not None),
+    ) if given]
+    if starts > 1 and touch_only:
+        fail(InputError(f"{touch_only[0]}: a choice of the touch search; --starts {starts} solves the feasible NLP"))
     if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:
         fail(InputError(f"--starts {starts}: the continuation has one start (--m-min); starts are of the feasible NLP "
                         f"(--feasible-search nlp)"))
@@ -424,7 +435,8 @@ def payload(
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
                                   scan_max=scan_max, compile=compile_, seed=None if seed is None else seed.seed(),
                                   damping_homotopy=damping_homotopy, past_failures=past_failures,
-                                  switch_at_fold=switch_at_fold, progress=lambda text: status.update(text + " …"))
+                                  switch_at_fold=switch_at_fold, arclength_steps=arclength_steps,
+                                  arclength_budget_s=arclength_budget, progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:
             summary["files"] = write_payload_folder(out_dir, study, formats)

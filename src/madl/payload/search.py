@@ -34,7 +34,7 @@ from madl.ocp.result import SolveStatus
 from madl.payload.result import Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod, SeedRoute
 
 __all__ = ["search_two_stage", "search_bisection", "touch_evaluator", "default_max_jump", "FLEXIBLE_MAX_JUMP_KG",
-           "Evaluator"]
+           "Evaluator", "ARCLENGTH_STEPS", "ARCLENGTH_BUDGET_S"]
 
 
 # Flexible links: warm starts of the indirect solver from 1 kg away fail (measured, paper case 1, one
@@ -291,6 +291,13 @@ OTHER_EXTREMAL_ITERATIONS = 150
 # the other-extremal route's direct NLP is skipped when it would need more memory than this (the peak the speed
 # issue allows any solve): with two modes per link on case 1 it would need ~7.6 GB
 ROUTE_MEMORY_GB = 4.0
+# the pseudo-arclength continuation of one touch evaluation: at most this many steps and this many seconds of Newton
+# matrices (by the reference machine's count, :func:`madl.ocp.indirect.newton_matrix.newton_matrix_seconds`), probe's
+# own defaults. Measured, case 1, two undamped modes per link, the vibrating extremal from 1.5 kg (the switch at
+# the 1.2684 kg fold): 7 to 79 points per 0.1 kg, and with these limits the touch search stalls at 1.7244 kg
+# (docs/case-studies.md, *Which extremal carries 3.648 kg*); ``arclength_steps=400, arclength_budget_s=5000`` passes it
+ARCLENGTH_STEPS = 60
+ARCLENGTH_BUDGET_S = 180.0
 # pseudo-arclength bridges of one touch evaluation: each passes a stretch where natural continuation fails at
 # ``min_step_kg`` and lands on the payload that failed, from where natural continuation goes on
 TOUCH_BRIDGES = 4
@@ -298,7 +305,8 @@ TOUCH_BRIDGES = 4
 
 def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solves: int | None = None,
                     arclength: bool = True, other_extremal: bool = True, predictor: bool = True,
-                    route_memory_gb: float | None = ROUTE_MEMORY_GB, second_order: bool = False) -> Evaluator:
+                    route_memory_gb: float | None = ROUTE_MEMORY_GB, second_order: bool = False,
+                    arclength_steps: int = ARCLENGTH_STEPS, arclength_budget_s: float = ARCLENGTH_BUDGET_S) -> Evaluator:
     """m_p -> Attempt: the optimal trajectory *without* bounds at m_p, and its largest torque ratio.
 
     ``options`` (IndirectOptions, the default, or DirectOptions) choose the
@@ -323,7 +331,9 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
        or locates the fold where the extremal turns back and ceases to exist at heavier payloads
        (the attempt's ``branch_end``). Towards a heavier payload it first bridges only to the payload whose
        step failed, and natural continuation goes on from there (up to ``TOUCH_BRIDGES`` times); where natural
-       continuation fails again right after a bridge, the probe goes to the payload asked for;
+       continuation fails again right after a bridge, the probe goes to the payload asked for. Each probe takes at
+       most ``arclength_steps`` steps and ``arclength_budget_s`` seconds of Newton matrices (by the reference
+       machine's count); where it runs out, its end is ``stalled``, not a fold;
     3. the default seed;
     4. (``other_extremal``) another extremal: the direct solver from the straight line, and the
        indirect solver from its answer (route OTHER_EXTREMAL). Skipped, and said so in the attempt's
@@ -341,6 +351,11 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
     from madl.ocp.method import Method
     from madl.ocp.solve import method_of, solve
 
+    if isinstance(arclength_steps, bool) or not isinstance(arclength_steps, int) or arclength_steps < 1:
+        raise InputError(f"arclength_steps = {arclength_steps!r}: must be a whole number of steps >= 1")
+    if not (isinstance(arclength_budget_s, (int, float)) and math.isfinite(arclength_budget_s)
+            and arclength_budget_s > 0):
+        raise InputError(f"arclength_budget_s = {arclength_budget_s!r} s: must be a finite number of seconds > 0")
     if route_memory_gb is not None and not (math.isfinite(route_memory_gb) and route_memory_gb > 0):
         raise InputError(f"route_memory_gb = {route_memory_gb}: must be a finite number of GB > 0 (or None: no limit)")
     if not isinstance(second_order, bool):
@@ -395,7 +410,8 @@ def touch_evaluator(spec, options=None, min_step_kg: float = 1.0 / 64, max_solve
             return None, None
         opts = options or IndirectOptions()
         started = time.perf_counter()
-        point, end, branch = probe(base.with_payload(base_m), opts, base_traj, m, first_step_kg=max(step, min_step_kg))
+        point, end, branch = probe(base.with_payload(base_m), opts, base_traj, m, first_step_kg=max(step, min_step_kg),
+                                   max_steps=arclength_steps, budget_s=arclength_budget_s)
         if point is None:
             return None, end
         traj = trajectory_from_bvp(base.with_payload(m), opts, branch.result_of(point),

@@ -138,6 +138,8 @@ def find_madl(
     damping_homotopy: float | None = None,
     past_failures: int = 0,
     switch_at_fold=None,
+    arclength_steps: int | None = None,
+    arclength_budget_s: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> PayloadStudy:
     """The maximum allowable dynamic load of ``spec``'s task.
@@ -179,6 +181,10 @@ def find_madl(
         first fold of the m_min solution's branch on that side, back at m_min on the fold's far side
         (:func:`~madl.payload.switch.switched_evaluator`), and goes on from there; the result's ``fold_switch``
         compares the two extremals at m_min. None (the default): the extremal the first solve lands on.
+    arclength_steps, arclength_budget_s
+        Touch, indirect: the limits of each pseudo-arclength continuation in the payload
+        (:func:`~madl.payload.search.touch_evaluator`); None: its defaults (60 steps, 180 s of Newton matrices by
+        the reference machine's count). Raise them for a branch that needs many points per payload step.
     """
     from madl.ocp.solve import options_for
 
@@ -215,6 +221,12 @@ def find_madl(
                     else f"scan = {scan}")
             raise InputError(f"switch_at_fold = {switch_at_fold.value} with {what}: the switch starts the plain "
                              f"search's first payload; use one or the other")
+    limits = {k: v for k, v in (("arclength_steps", arclength_steps), ("arclength_budget_s", arclength_budget_s))
+              if v is not None}
+    if limits and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
+        name, value = next(iter(limits.items()))
+        raise InputError(f"{name} = {value}: a limit of the touch search's continuation with the indirect method "
+                         f"(criterion = touch, method = indirect)")
     if criterion is Criterion.FEASIBLE and search is SearchMethod.CONTINUATION:
         if starts != 1:
             raise InputError(f"starts = {starts}: the continuation has one start (the smallest payload); starts are "
@@ -258,9 +270,9 @@ def find_madl(
         from madl.payload.damping import damped_touch_evaluator
 
         evaluate = damped_touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded),
-                                          added_kelvin_voigt=damping_homotopy)
+                                          added_kelvin_voigt=damping_homotopy, **limits)
     else:
-        evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded))
+        evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded), **limits)
     if switch_at_fold is not None:
         from madl.payload.switch import switched_evaluator
 
