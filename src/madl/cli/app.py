@@ -409,13 +409,10 @@ def payload(
                         f"--criterion feasible (touch searches are chosen by --search)"))
     if starts > 1 and seed is not None:
         fail(InputError(f"--seed {seed.value}: seeds indirect solves; --starts {starts} solves the feasible NLP"))
-    touch_only = [flag for flag, given in (
-        (f"--past-failures {past_failures}", bool(past_failures)),
-        (f"--damping-homotopy {damping_homotopy:g}" if damping_homotopy is not None else "", damping_homotopy is not None),
-        (f"--switch-at-fold {getattr(switch_at_fold, 'value', '')}", switch_at_fold is not None),
-        (f"--arclength-steps {arclength_steps}", arclength_steps is not None),
-        (f"--arclength-budget {arclength_budget:g}" if arclength_budget is not None else "", arclength_budget is not None),
-    ) if given]
+    touch_only = ([f"--past-failures {past_failures}"] if past_failures else []) + [
+        f"{flag} {getattr(value, 'value', value)}" for flag, value in (
+            ("--damping-homotopy", damping_homotopy), ("--switch-at-fold", switch_at_fold),
+            ("--arclength-steps", arclength_steps), ("--arclength-budget", arclength_budget)) if value is not None]
     if starts > 1 and touch_only:
         fail(InputError(f"{touch_only[0]}: a choice of the touch search; --starts {starts} solves the feasible NLP"))
     if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:

@@ -266,19 +266,18 @@ def find_madl(
         result = max_feasible_payload(spec, options_for(Method.DIRECT, compile=compile, intervals=intervals),
                                       m_max=m_max, guess=seed)
         return PayloadStudy(spec, result, seed=seed, seed_note=note)
+    solve_options = options_for(method, compile=compile, intervals=intervals, **seeded)
     if damping_homotopy is not None:
         from madl.payload.damping import damped_touch_evaluator
 
-        evaluate = damped_touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded),
-                                          added_kelvin_voigt=damping_homotopy, **limits)
+        evaluate = damped_touch_evaluator(spec, solve_options, added_kelvin_voigt=damping_homotopy, **limits)
     else:
-        evaluate = touch_evaluator(spec, options_for(method, compile=compile, intervals=intervals, **seeded), **limits)
+        evaluate = touch_evaluator(spec, solve_options, **limits)
     if switch_at_fold is not None:
         from madl.payload.switch import switched_evaluator
 
         say(f"touch: the extremal across a fold of the {m_min:g} kg branch ({switch_at_fold.value})")
-        evaluate = switched_evaluator(evaluate, spec, options_for(method, compile=compile, intervals=intervals,
-                                                                  **seeded), switch_at_fold)
+        evaluate = switched_evaluator(evaluate, spec, solve_options, switch_at_fold)
     scanned: list[Attempt] = []
     for m in np.linspace(m_min, scan_max, scan) if scan else ():
         attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)

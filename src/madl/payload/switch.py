@@ -20,6 +20,8 @@ import dataclasses
 import enum
 import time
 
+import numpy as np
+
 from madl.errors import InputError, MadlError
 from madl.payload.result import Attempt, PayloadResult, SeedRoute
 
@@ -73,8 +75,6 @@ def fold_payload_kg(branch, side: FoldSide) -> float:
 def same_solution(a, b) -> bool:
     """``a`` and ``b`` (trajectories at one payload) are one extremal: costs within SAME_COST (relative) and initial
     costates within SAME_COSTATES of their scale."""
-    import numpy as np
-
     scale = max(float(np.max(np.abs(b.lam[:, 0]))), 1e-300)
     return (abs(a.cost - b.cost) <= SAME_COST * abs(b.cost)
             and float(np.max(np.abs(a.lam[:, 0] - b.lam[:, 0]))) <= SAME_COSTATES * scale)
