@@ -25,7 +25,7 @@ from madl.cli.common import (AvoidChoice, CompileOption, FeasibleSearch, FigureF
                              folder_config, load_model, out, out_path, parse_link_models, say, say_error,
                              trajectory_table, with_modes)
 from madl.cli.guard import close_out, open_out
-from madl.cli.studies import STUDIES, compare_table, print_obstacle_study, print_vibration_study
+from madl.cli.studies import STUDIES, compare_table, extremals_table, print_obstacle_study, print_vibration_study
 from madl.cli.sweep import check_starts, is_sweep_folder, payload_starts, show_sweep, starts_table, sweep_command
 from madl.config.load import list_examples, load_config
 from madl.errors import InputError, MadlError
@@ -377,6 +377,11 @@ def payload(
         "solution's branch followed lighter (or heavier) past its first fold and back to --m-min on the far side; "
         "the result compares the two extremals there (indirect; not with --scan or --damping-homotopy; case 1 at "
         "two modes per link, --m-min 1.5, lighter: about 20 min to switch)"),
+    compare_extremals: bool = typer.Option(
+        False, "--compare-extremals", help="touch, with --switch-at-fold: run the search on the extremal the first "
+        "solve lands on too, solve each extremal where the other's MADL is decided, and report the MADL of the one "
+        "that is the cheaper at every payload compared (the paper's optimal motion) beside the other's; exits 1 "
+        "unless one is the cheaper everywhere and its search ends on a bound (two searches: twice the time)"),
     arclength_steps: Optional[int] = typer.Option(
         None, "--arclength-steps", help="touch, indirect: most steps of each pseudo-arclength continuation in the "
         "payload (default 60); raise it, with --arclength-budget, for a branch that needs many points"),
@@ -412,7 +417,8 @@ def payload(
     touch_only = ([f"--past-failures {past_failures}"] if past_failures else []) + [
         f"{flag} {getattr(value, 'value', value)}" for flag, value in (
             ("--damping-homotopy", damping_homotopy), ("--switch-at-fold", switch_at_fold),
-            ("--arclength-steps", arclength_steps), ("--arclength-budget", arclength_budget)) if value is not None]
+            ("--arclength-steps", arclength_steps), ("--arclength-budget", arclength_budget)) if value is not None] + (
+        ["--compare-extremals"] if compare_extremals else [])
     if starts > 1 and touch_only:
         fail(InputError(f"{touch_only[0]}: a choice of the touch search; --starts {starts} solves the feasible NLP"))
     if starts > 1 and feasible_search is FeasibleSearch.CONTINUATION:
@@ -432,7 +438,8 @@ def payload(
                                   step=step, e=accuracy, m_max=m_max, max_jump=max_jump, scan=8 if scan else 0,
                                   scan_max=scan_max, compile=compile_, seed=None if seed is None else seed.seed(),
                                   damping_homotopy=damping_homotopy, past_failures=past_failures,
-                                  switch_at_fold=switch_at_fold, arclength_steps=arclength_steps,
+                                  switch_at_fold=switch_at_fold, compare_extremals=compare_extremals,
+                                  arclength_steps=arclength_steps,
                                   arclength_budget_s=arclength_budget, progress=lambda text: status.update(text + " …"))
         summary = study.summary()
         if out_dir is not None:
@@ -452,6 +459,8 @@ def payload(
         out.print(table)
         if study.starts is not None:
             out.print(starts_table(study.starts))
+        if study.extremals is not None:
+            out.print(extremals_table(study.extremals))
         say(summary["message"])
     if not study.success:
         say_error(study.result.message)

@@ -37,6 +37,26 @@ def _feasible_cell(r: dict) -> str:
     return text
 
 
+def extremals_table(comparison) -> Table:
+    """``madl payload --compare-extremals``: the two extremals at every payload where either was solved."""
+    from madl.payload.extremals import Side
+
+    def cell(a):
+        if a is None:
+            return "—"
+        return f"{a.cost:.9g} ({a.max_torque_ratio:.4f}{'' if a.allowed else ', not allowed'})"
+
+    verdict = {Side.START: "the start's", Side.OTHER: "the other"}
+    found = "neither everywhere" if comparison.cheapest is None else verdict[comparison.cheapest]
+    table = Table("payload [kg]", "start's extremal: J (ratio)", "across the fold: J (ratio)", "cheaper",
+                  title=f"two extremals compared: the cheaper at every payload: {found} ({comparison.solves} solves, "
+                        f"{comparison.time_s:.1f} s in all)")
+    for row in comparison.rows:
+        cheaper = "same solution" if row.same else ("—" if row.cheaper is None else verdict[row.cheaper])
+        table.add_row(f"{row.payload_kg:.5g}", cell(row.start), cell(row.other), cheaper)
+    return table
+
+
 def compare_table(summary: dict, title: str) -> Table:
     table = Table("link model", "touch MADL [kg]", "binding", "cost at MADL", "peak ratio", "peak tip defl. [mm]",
                   "feasible MADL [kg]", "extremal", "solves", "time [s]", title=title)

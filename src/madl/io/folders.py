@@ -89,7 +89,9 @@ def write_solve_folder(folder: Path, spec, traj, formats=("png",), title: str | 
 
 
 def write_payload_folder(folder: Path, study, formats=("png",)) -> list[str]:
-    """A payload study's folder: every attempt, the scan figure, the trajectory at the maximum, summary.json."""
+    """A payload study's folder: every attempt, the scan figure, the trajectory at the maximum, summary.json (and
+    with ``--compare-extremals`` each extremal's search's attempts, ``extremal_start_attempts.csv`` and
+    ``extremal_other_attempts.csv``)."""
     from madl.plots.payload import scan_figure
 
     folder = Path(folder)
@@ -97,6 +99,10 @@ def write_payload_folder(folder: Path, study, formats=("png",)) -> list[str]:
     spec, res = study.spec, study.result
     cfg = spec.model.config
     files = [write_attempts(folder / "payload_attempts.csv", res.attempts)]
+    if study.extremals is not None:  # --compare-extremals: each extremal's own search
+        for name, side in (("start", study.extremals.start), ("other", study.extremals.other)):
+            if side is not None:
+                files.append(write_attempts(folder / f"extremal_{name}_attempts.csv", side.attempts))
     if study.scan:
         files += write_figure(scan_figure(list(study.scan) + list(res.attempts)), folder, "payload_scan", formats)
     summary = study.summary()

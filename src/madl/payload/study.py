@@ -13,6 +13,7 @@ line only parses, calls this, prints and writes the folder
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
@@ -29,6 +30,7 @@ from madl.payload.search import (check_past_failures, default_max_jump, search_b
                                  touch_evaluator)
 
 if TYPE_CHECKING:
+    from madl.payload.extremals import ExtremalComparison
     from madl.payload.multistart import MultiStart
 
 __all__ = ["PayloadStudy", "find_madl", "feasible_seed", "study_of_starts", "TOUCH_NOTE"]
@@ -39,7 +41,8 @@ TOUCH_NOTE = ("touch depends on the cost weights: the optimal trajectory of this
 
 @dataclass(frozen=True)
 class PayloadStudy:
-    """A maximum-payload study: the search's result, the scan before it, the feasible NLP's seed."""
+    """A maximum-payload study: the search's result, the scan before it, the feasible NLP's seed, and (touch,
+    ``compare_extremals``) the two extremals' searches compared, ``result`` being the cheapest's."""
 
     spec: OcpSpec
     result: PayloadResult
@@ -47,9 +50,12 @@ class PayloadStudy:
     seed: Trajectory | None = field(default=None, repr=False)
     seed_note: str | None = None
     starts: "MultiStart | None" = field(default=None, repr=False)
+    extremals: "ExtremalComparison | None" = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
+        if self.extremals is not None:
+            return self.extremals.success
         return self.result.success
 
     def summary(self) -> dict:
@@ -72,6 +78,9 @@ class PayloadStudy:
         if self.scan:
             out["scan"] = [{"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged}
                            for a in self.scan]
+        if self.extremals is not None:
+            out["extremals"] = self.extremals.summary()
+            out["success"] = self.success
         return jsonable(out)
 
 
@@ -138,6 +147,7 @@ def find_madl(
     damping_homotopy: float | None = None,
     past_failures: int = 0,
     switch_at_fold=None,
+    compare_extremals: bool = False,
     arclength_steps: int | None = None,
     arclength_budget_s: float | None = None,
     progress: Callable[[str], None] | None = None,
@@ -181,6 +191,12 @@ def find_madl(
         first fold of the m_min solution's branch on that side, back at m_min on the fold's far side
         (:func:`~madl.payload.switch.switched_evaluator`), and goes on from there; the result's ``fold_switch``
         compares the two extremals at m_min. None (the default): the extremal the first solve lands on.
+    compare_extremals
+        With ``switch_at_fold``: run the search on the extremal the first solve lands on too, and compare the two
+        payload by payload (:func:`~madl.payload.extremals.compare_extremals`). The study's ``result`` is then the
+        search on the extremal that is the cheaper at every payload compared (the paper's MADL, as far as these two
+        go), or the start's when neither is; ``extremals`` holds both and the comparison, and the study succeeds
+        only when a cheapest extremal is known and its search ended on a bound (or m_max).
     arclength_steps, arclength_budget_s
         Touch, indirect: the limits of each pseudo-arclength continuation in the payload
         (:func:`~madl.payload.search.touch_evaluator`); None: its defaults (60 steps, 180 s of Newton matrices by
@@ -221,6 +237,11 @@ def find_madl(
                     else f"scan = {scan}")
             raise InputError(f"switch_at_fold = {switch_at_fold.value} with {what}: the switch starts the plain "
                              f"search's first payload; use one or the other")
+    if not isinstance(compare_extremals, bool):
+        raise InputError(f"compare_extremals = {compare_extremals!r}: must be True or False")
+    if compare_extremals and switch_at_fold is None:
+        raise InputError("compare_extremals = True: compares the extremal the first solve lands on with the one "
+                         "across a fold of its branch; give switch_at_fold (lighter or heavier)")
     limits = {k: v for k, v in (("arclength_steps", arclength_steps), ("arclength_budget_s", arclength_budget_s))
               if v is not None}
     if limits and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
@@ -267,12 +288,26 @@ def find_madl(
                                       m_max=m_max, guess=seed)
         return PayloadStudy(spec, result, seed=seed, seed_note=note)
     solve_options = options_for(method, compile=compile, intervals=intervals, **seeded)
-    if damping_homotopy is not None:
-        from madl.payload.damping import damped_touch_evaluator
 
-        evaluate = damped_touch_evaluator(spec, solve_options, added_kelvin_voigt=damping_homotopy, **limits)
-    else:
-        evaluate = touch_evaluator(spec, solve_options, **limits)
+    def touch_search():
+        if damping_homotopy is not None:
+            from madl.payload.damping import damped_touch_evaluator
+
+            return damped_touch_evaluator(spec, solve_options, added_kelvin_voigt=damping_homotopy, **limits)
+        return touch_evaluator(spec, solve_options, **limits)
+
+    jump = default_max_jump(spec.model) if max_jump is None else max_jump
+
+    def run(evaluate):
+        if search is SearchMethod.TWO_STAGE:
+            return search_two_stage(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump,
+                                    progress=report)
+        return search_bisection(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report,
+                                past_failures=past_failures)
+
+    if compare_extremals:
+        return _compared(spec, solve_options, switch_at_fold, limits, run, say)
+    evaluate = touch_search()
     if switch_at_fold is not None:
         from madl.payload.switch import switched_evaluator
 
@@ -283,14 +318,38 @@ def find_madl(
         attempt = evaluate(float(m), scanned[-1] if scanned and scanned[-1].converged else None)
         scanned.append(attempt)
         report(attempt, len(scanned))
-    jump = default_max_jump(spec.model) if max_jump is None else max_jump
-    if search is SearchMethod.TWO_STAGE:
-        result = search_two_stage(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report)
-    else:
-        result = search_bisection(evaluate, m_min=m_min, step=step, e=e, m_max=m_max, max_jump=jump, progress=report,
-                                  past_failures=past_failures)
+    result = run(evaluate)
     if switch_at_fold is not None:
         from madl.payload.switch import with_switch_note
 
         result = with_switch_note(result)
     return PayloadStudy(spec, result, scan=scanned)
+
+
+def _compared(spec, solve_options, side, limits, run, say) -> PayloadStudy:
+    """``find_madl`` with ``compare_extremals``: the search on the start's extremal, the one switched at its fold
+    (from the same first solve), and the comparison (:mod:`madl.payload.extremals`)."""
+    from madl.payload.extremals import Side, compare_extremals
+    from madl.payload.switch import SwitchError, switched_evaluator, with_switch_note
+
+    started = time.perf_counter()
+    say("touch: the extremal the first solve lands on")
+    start = run(touch_evaluator(spec, solve_options, **limits))
+    say(f"touch: the extremal across a fold of the {start.attempts[0].payload_kg:g} kg branch ({side.value})")
+    other, why = None, ""
+    try:
+        other = with_switch_note(run(switched_evaluator(touch_evaluator(spec, solve_options, **limits), spec,
+                                                        solve_options, side,
+                                                        first=start.attempts[0])))
+    except SwitchError as exc:
+        why = str(exc)
+    # each extremal at the payloads that decide the other's verdict: continued from its own nearest attempt,
+    # without the routes that start from no neighbour (their answer may be a third extremal)
+    # (one evaluator for each extremal: what one learns of its branch, its folds and steps, is not the other's)
+    fills = {k: touch_evaluator(spec, solve_options, other_extremal=False, **limits) for k in Side}
+    say("touch: each extremal at the payloads that set the other's MADL")
+    comparison = compare_extremals(start, other, lambda k, m, near: fills[k](m, near), why_no_other=why)
+    comparison = dataclasses.replace(comparison, time_s=time.perf_counter() - started)
+    chosen = comparison.result or start
+    result = dataclasses.replace(chosen, message=f"{chosen.message}. Two extremals compared: {comparison.message}")
+    return PayloadStudy(spec, result, extremals=comparison)

@@ -81,7 +81,8 @@ def same_solution(a, b) -> bool:
 
 
 def switched_evaluator(evaluate, spec, options, side: FoldSide, *, first_step: float = SWITCH_FIRST_STEP,
-                       max_steps: int = SWITCH_MAX_STEPS, budget_s: float = SWITCH_BUDGET_S):
+                       max_steps: int = SWITCH_MAX_STEPS, budget_s: float = SWITCH_BUDGET_S,
+                       first: Attempt | None = None):
     """The touch evaluator ``evaluate`` whose first payload is the extremal across a fold (module docstring).
 
     ``spec`` is the touch problem (its bounds are dropped for the branch), ``options`` the IndirectOptions of the
@@ -89,7 +90,8 @@ def switched_evaluator(evaluate, spec, options, side: FoldSide, *, first_step: f
     is returned as it is, and if the far side's solve fails, that one (the search then reports it, and
     :func:`with_switch_note` says which solve it was). Raises :class:`SwitchError` when no far side is reached, or
     when its solve converges back onto the start's solution: the switch never hands the search the start's
-    extremal instead. Later payloads are ``evaluate``'s, continued from the attempts so far; where one of them is
+    extremal instead. ``first``: the first payload's attempt, already solved (by a search on the start's extremal,
+    :mod:`madl.payload.extremals`); it is not solved again. Later payloads are ``evaluate``'s, continued from the attempts so far; where one of them is
     decided from no neighbour, it may lie on another extremal, and :func:`with_switch_note` says so. Switched
     heavier, the far side's extremal exists only below the fold, where it meets the start's.
     """
@@ -104,13 +106,15 @@ def switched_evaluator(evaluate, spec, options, side: FoldSide, *, first_step: f
                          f"> 0 (max_steps a whole number >= 1)")
     base = spec.with_bounds(False)
     done = False
+    given = first
 
     def switched(m: float, near: Attempt | None) -> Attempt:
         nonlocal done
         if done or near is not None:
             return evaluate(m, near)
         started = time.perf_counter()
-        first = evaluate(m, None)
+        reused = given is not None and abs(given.payload_kg - m) <= 1e-12 * max(1.0, m)
+        first = given if reused else evaluate(m, None)
         if not first.converged:
             return first
         kind = LighterBranch if side is FoldSide.LIGHTER else PayloadBranch
@@ -131,7 +135,7 @@ def switched_evaluator(evaluate, spec, options, side: FoldSide, *, first_step: f
                               f"(fold at {fold_kg:.5g} kg) converged back onto the start's own solution "
                               f"(J = {traj.cost:.9g})")
         done = True
-        far = Attempt.of(m, traj, SeedRoute.ACROSS_FOLD, n_solves=first.n_solves + 1,
+        far = Attempt.of(m, traj, SeedRoute.ACROSS_FOLD, n_solves=(0 if reused else first.n_solves) + 1,
                          solve_time_s=time.perf_counter() - started, model=spec.model)
         record = switch_record(fold_kg, side, len(branch.points), first, far)
         traj = dataclasses.replace(traj, solver_stats={**traj.solver_stats, "fold_switch": record})

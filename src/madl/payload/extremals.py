@@ -1,0 +1,216 @@
+"""The touch MADL of the cheapest of two extremals: the paper's definition, beside the start's (issue 16, item 2).
+
+The paper's MADL is the largest payload whose *optimal* motion stays inside the motors' envelopes. With flexible
+links minimum effort has several extremals at one payload, and a touch search follows the one its first solve lands
+on. :func:`compare_extremals` takes two searches over the same payloads, one on the extremal the first solve landed
+on (the *start*) and one started across a fold of that solution's branch (the *other*,
+:func:`madl.payload.switch.switched_evaluator`), and compares their costs payload by payload.
+
+Where each search decides its MADL (its largest allowed payload and the first one above it not allowed), the other
+extremal is solved too, continued from that search's nearest attempt on its own extremal, so that each verdict is
+compared at the payloads that set it. An extremal is the cheapest when it costs less at every payload where both
+were solved; its touch MADL is then the cheapest extremal's, as far as these two go. Where the order changes
+between payloads, no cheapest-extremal MADL is claimed: the rows say where each is the cheaper.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Callable
+
+from madl.io.jsonio import jsonable
+from madl.payload.result import Attempt, PayloadResult
+
+__all__ = ["Side", "ComparedPayload", "ExtremalComparison", "compare_extremals", "decisive_payloads", "on_extremal"]
+
+
+class Side(enum.Enum):
+    """Which of the two searches an extremal is followed by."""
+
+    START = "start"  # the extremal the first solve lands on
+    OTHER = "other"  # the one across a fold of the first solve's branch
+
+
+@dataclass(frozen=True)
+class ComparedPayload:
+    """The two extremals at one payload: each one's attempt (None where it was not solved on its extremal)."""
+
+    payload_kg: float
+    start: Attempt | None
+    other: Attempt | None
+    same: bool = False  # both solves are one solution (madl.payload.switch.same_solution): the searches met
+
+    @property
+    def cheaper(self) -> Side | None:
+        """The side that costs less here; None when one side is missing or both are the same solution."""
+        if self.same or self.start is None or self.other is None:
+            return None
+        return Side.START if self.start.cost < self.other.cost else Side.OTHER
+
+    def summary(self) -> dict:
+        def side(a):
+            return None if a is None else {"cost": a.cost, "allowed": a.allowed, "max_torque_ratio": a.max_torque_ratio,
+                                           "binding_actuator": a.binding_actuator, "route": a.route,
+                                           "extremal_ratio": None if a.extremal is None else a.extremal.ratio}
+
+        cheaper = self.cheaper
+        return jsonable({"payload_kg": self.payload_kg, "start": side(self.start), "other": side(self.other),
+                         "same_solution": self.same, "cheaper": None if cheaper is None else cheaper.value,
+                         "relative_cost_difference": None if cheaper is None
+                         else (self.other.cost - self.start.cost) / abs(self.start.cost)})
+
+
+@dataclass(frozen=True)
+class ExtremalComparison:
+    """Two touch searches on two extremals, compared payload by payload.
+
+    Attributes
+    ----------
+    start, other
+        The search on the extremal the first solve lands on, and the one started across a fold (None when the
+        switch reached no other extremal; ``message`` says why).
+    rows
+        The payloads where either extremal was solved on its own branch, increasing.
+    cheapest
+        The side that costs less at every row where both were solved, or None (the order changes, or no payload has
+        both).
+    message
+        What was compared and what it means, in words.
+    solves
+        Trajectory solves of the two searches and of the solves made for the comparison, all counted.
+    time_s
+        Wall time of the whole study [s] (set by its caller; 0 when not measured).
+    """
+
+    start: PayloadResult
+    other: PayloadResult | None
+    rows: tuple[ComparedPayload, ...]
+    cheapest: Side | None
+    message: str
+    solves: int = 0
+    time_s: float = 0.0
+
+    @property
+    def result(self) -> PayloadResult | None:
+        """The cheapest extremal's search (None when no extremal is the cheaper at every compared payload)."""
+        if self.cheapest is None:
+            return None
+        return self.start if self.cheapest is Side.START else self.other
+
+    @property
+    def payload_max_kg(self) -> float | None:
+        """The touch MADL of the cheapest extremal (None: not determined, or no payload allowed on it)."""
+        result = self.result
+        return None if result is None else result.payload_max_kg
+
+    @property
+    def success(self) -> bool:
+        """A cheapest extremal is known and its search ended on a bound (or at m_max)."""
+        return self.result is not None and self.result.success
+
+    def summary(self) -> dict:
+        def brief(res):
+            return None if res is None else {"payload_max_kg": res.payload_max_kg, "status": res.status,
+                                             "solves": res.solves, "message": res.message,
+                                             "attempts": [a.summary() for a in res.attempts]}
+
+        return jsonable({"cheapest": None if self.cheapest is None else self.cheapest.value,
+                         "payload_max_kg": self.payload_max_kg, "success": self.success, "solves": self.solves,
+                         "time_s": self.time_s,
+                         "start": brief(self.start), "other": brief(self.other),
+                         "compared": [row.summary() for row in self.rows], "message": self.message})
+
+
+def on_extremal(result: PayloadResult) -> list[Attempt]:
+    """The converged attempts of ``result`` that lie on the extremal its search follows: not those decided by a
+    solve from no neighbour (the default seed after failures, the direct solver), which may lie on another."""
+    return [a for a in result.attempts if a.converged and not a.route.from_no_neighbour]
+
+
+def decisive_payloads(result: PayloadResult) -> list[float]:
+    """The payloads [kg] that set ``result``'s verdict: its largest allowed payload, and the lightest one above it
+    that is not allowed (for a search that allowed none, its first payload)."""
+    m_star = result.payload_max_kg
+    if m_star is None:
+        return [result.attempts[0].payload_kg] if result.attempts else []
+    above = [a.payload_kg for a in result.attempts if not a.allowed and a.payload_kg > m_star]
+    return [m_star] + ([min(above)] if above else [])
+
+
+def _at(attempts: list[Attempt], m: float) -> Attempt | None:
+    return next((a for a in attempts if abs(a.payload_kg - m) <= 1e-12 * max(1.0, m)), None)
+
+
+def compare_extremals(start: PayloadResult, other: PayloadResult | None,
+                      solve_on: Callable[[Side, float, Attempt], Attempt], *, why_no_other: str = "",
+                      same: Callable[[object, object], bool] | None = None) -> ExtremalComparison:
+    """Compare the searches ``start`` and ``other`` payload by payload (module docstring).
+
+    ``solve_on(side, m, near)`` solves the problem at m continued from the converged attempt ``near`` of that
+    side's search (a touch evaluator, one for each side); it is called for each decisive payload of one search (:func:`decisive_payloads`) at which the other
+    has no attempt on its extremal, from that one's nearest. An answer decided from no neighbour (route
+    ``from_no_neighbour``) may lie on a third extremal and is not compared. ``same(a, b)`` says two trajectories
+    are one solution (default :func:`madl.payload.switch.same_solution`). ``other`` None: the switch reached no
+    other extremal, for the reason ``why_no_other``.
+    """
+    if same is None:
+        from madl.payload.switch import same_solution as same
+    if other is None:
+        return ExtremalComparison(start, None, (), None, (
+            f"no other extremal to compare: {why_no_other}; the MADL of the extremal the search started on: "
+            f"{_verdict(start)}"), solves=start.solves)
+    found = {Side.START: on_extremal(start), Side.OTHER: on_extremal(other)}
+    filled = {Side.START: [], Side.OTHER: []}
+    solves = start.solves + other.solves
+    for side, res in ((Side.START, start), (Side.OTHER, other)):
+        twin = Side.OTHER if side is Side.START else Side.START
+        for m in decisive_payloads(res):
+            if _at(found[twin], m) is not None or _at(filled[twin], m) is not None or not found[twin]:
+                continue
+            near = min(found[twin], key=lambda a: abs(a.payload_kg - m))
+            attempt = solve_on(twin, m, near)
+            solves += attempt.n_solves
+            if attempt.converged and not attempt.route.from_no_neighbour:
+                filled[twin].append(attempt)
+    rows = []
+    pool = {side: found[side] + filled[side] for side in Side}
+    for m in sorted({a.payload_kg for side in Side for a in pool[side]}):
+        a, b = _at(pool[Side.START], m), _at(pool[Side.OTHER], m)
+        one = a is not None and b is not None and a.trajectory is not None and b.trajectory is not None \
+            and same(a.trajectory, b.trajectory)
+        rows.append(ComparedPayload(m, a, b, one))
+    order = {row.cheaper for row in rows if row.cheaper is not None}
+    cheapest = next(iter(order)) if len(order) == 1 else None
+    return ExtremalComparison(start, other, tuple(rows), cheapest, _message(start, other, rows, cheapest),
+                              solves=solves)
+
+
+def _verdict(res: PayloadResult) -> str:
+    if res.payload_max_kg is None:
+        return f"none allowed ({res.status.value})"
+    return f"{res.payload_max_kg:.4g} kg ({res.status.value})"
+
+
+def _message(start, other, rows, cheapest) -> str:
+    both = [row for row in rows if row.cheaper is not None]
+    met = [row.payload_kg for row in rows if row.same]
+    text = (f"the extremal the search started on: {_verdict(start)}; the extremal across the fold: "
+            f"{_verdict(other)}")
+    if not both:
+        text += "; no payload where both were solved on their own extremals, so the cheapest is not known"
+    elif cheapest is None:
+        by = {side: [f"{row.payload_kg:.4g}" for row in both if row.cheaper is side] for side in Side}
+        text += (f"; neither is the cheaper everywhere: the start's extremal at {', '.join(by[Side.START])} kg, the "
+                 f"other at {', '.join(by[Side.OTHER])} kg, so no cheapest-extremal MADL is claimed")
+    else:
+        gaps = [abs(row.other.cost - row.start.cost) / abs(row.start.cost) for row in both]
+        name = "the start's extremal" if cheapest is Side.START else "the extremal across the fold"
+        text += (f"; {name} is the cheaper at every payload where both were solved ({len(both)}, "
+                 f"{min(r.payload_kg for r in both):.4g} to {max(r.payload_kg for r in both):.4g} kg, by "
+                 f"{100 * min(gaps):.2g} to {100 * max(gaps):.2g} %): the touch MADL of the cheapest of these two extremals is "
+                 f"{_verdict(start if cheapest is Side.START else other)}")
+    if met:
+        text += (f"; at {', '.join(f'{m:.4g}' for m in met)} kg the two searches found the same solution (there they "
+                 f"are on one extremal)")
+    return text

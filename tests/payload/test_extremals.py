@@ -1,0 +1,209 @@
+"""The touch MADL of the cheapest of two extremals beside the start's (madl.payload.extremals, issue 16 item 2).
+
+The problem is test_switch.py's one linear flexible link, with a smaller stall torque. Below its fold at 1.3723 kg
+two extremals exist; at 1.362 kg the default seed lands on the dearer one. Measured with the ordinary solver (the
+cheaper extremal by warm starts from 0.5 kg, the dearer by the default seed), their largest torque ratios against a
+20 N·m stall torque are 0.8533 (cheaper) and 0.8626 (dearer) at 1.362 kg, and 0.8553 and 0.8564 for the cheaper at
+1.366 and 1.368 kg. With the stall torque 0.8559 of that, the dearer extremal is over its envelope from 1.362 kg,
+and the cheaper one crosses it between 1.366 and 1.368 kg: the paper's MADL (the optimal motion's) is there, while
+a search on the default seed's extremal allows no payload at all. The bracket is checked below by those
+independent warm starts, not taken from the comparison.
+"""
+
+from __future__ import annotations
+
+import json
+import types
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from madl.cli.app import app
+from madl.errors import InputError
+from madl.ocp.indirect import IndirectOptions
+from madl.ocp.result import SolveStatus
+from madl.ocp.solve import solve
+from madl.payload.extremals import Side, compare_extremals, decisive_payloads
+from madl.payload.result import Attempt, Criterion, PayloadResult, PayloadStatus, SearchMethod, SeedRoute
+from madl.payload.study import find_madl
+from madl.payload.switch import FoldSide
+from tests.ocp.problems import link_dict, link_spec
+
+OPTIONS = IndirectOptions(compile=False)
+STALL = 20.0 * 0.8559  # N·m (module docstring)
+ARM = dict(link_model="linear", modes=1, EI=60.0, theta=1.0, tf=1.0, stall=STALL, slope=1.0)
+M_MIN, M_MAX, E = 1.362, 1.370, 0.001
+
+
+def _spec(bounds=True):
+    return link_spec(bounds=bounds, **ARM)
+
+
+@pytest.fixture(scope="module")
+def cheaper():
+    """The cheaper extremal by warm starts from 0.5 kg (natural continuation keeps it), with its torque ratios."""
+    spec = _spec()
+    base = spec.with_bounds(False)
+    traj = solve(base.with_payload(0.5), OPTIONS)
+    out = {}
+    for m in (1.0, 1.25, M_MIN, 1.366, 1.368):
+        traj = solve(base.with_payload(m), OPTIONS, guess=traj)
+        assert traj.success
+        out[m] = Attempt.of(m, traj, SeedRoute.WARM, model=spec.model)
+    return out
+
+
+@pytest.fixture(scope="module")
+def study():
+    return find_madl(_spec(), m_min=M_MIN, step=M_MAX - M_MIN, e=E, m_max=M_MAX, compile=False,
+                     switch_at_fold=FoldSide.HEAVIER, compare_extremals=True)
+
+
+def test_the_cheapest_extremal_s_madl_is_where_that_extremal_crosses_its_envelope(study, cheaper):
+    # the independent bracket: the cheaper extremal crosses between 1.366 and 1.368 kg
+    assert cheaper[1.366].allowed and not cheaper[1.368].allowed
+    ex = study.extremals
+    assert ex.cheapest is Side.OTHER and study.success
+    assert study.result.attempts is ex.other.attempts and study.result.status is PayloadStatus.BOUND
+    assert 1.366 - E <= ex.payload_max_kg <= 1.368
+    # its solution at the MADL is that cheaper extremal, continued on its own from 1.366 kg
+    best = study.result.best
+    alone = solve(_spec(False).with_payload(best.payload_kg), OPTIONS, guess=cheaper[1.366].trajectory)
+    # (to 2e-6: the meshes differ; the two extremals differ by 2.7e-5 of the cost here, the start's row below)
+    assert alone.success and best.cost == pytest.approx(alone.cost, rel=2e-6)
+    scale = np.max(np.abs(alone.lam[:, 0]))
+    assert np.max(np.abs(best.trajectory.lam[:, 0] - alone.lam[:, 0])) <= 1e-3 * scale
+    row = next(r for r in ex.rows if r.payload_kg == best.payload_kg)
+    assert row.start.cost - best.cost > 10 * abs(best.cost - alone.cost)
+    assert best.allowed and best.binding_actuator == "tau_1"
+    assert study.result.trajectory.replay.h <= study.spec.epsilon  # replayed
+
+
+def test_the_start_s_extremal_allows_nothing_and_costs_more_at_every_payload_compared(study):
+    ex = study.extremals
+    assert ex.start.status is PayloadStatus.NONE_ALLOWED and ex.start.attempts[0].route is SeedRoute.DEFAULT
+    # the switched search reused the start's first solve: one default-seed solve in the two searches
+    assert ex.other.attempts[0].route is SeedRoute.ACROSS_FOLD and ex.other.attempts[0].n_solves == 1
+    both = [row for row in ex.rows if row.start is not None and row.other is not None]
+    # at the first payload, and at the two payloads that decide the cheaper one's MADL, where the start's extremal
+    # was solved by continuation from its own 1.362 kg solution
+    assert {M_MIN, *decisive_payloads(ex.other)} <= {row.payload_kg for row in both}
+    for row in both:
+        assert not row.same and row.cheaper is Side.OTHER and row.start.cost > row.other.cost
+        assert not row.start.allowed
+        assert not row.start.route.from_no_neighbour
+    assert any(row.start.route is not SeedRoute.DEFAULT for row in both)
+    # said in the message and the summary
+    assert "the extremal across the fold is the cheaper at every payload where both were solved" in ex.message
+    assert "the extremal the search started on: none allowed" in study.result.message
+    summary = study.summary()
+    assert summary["extremals"]["cheapest"] == "other" and summary["success"]
+    assert summary["extremals"]["payload_max_kg"] == summary["payload_max_kg"] == ex.payload_max_kg
+    assert summary["extremals"]["start"]["status"] == "none_allowed"
+    # every solve counted: both searches and the start's extremal at the other's decisive payloads
+    fills = sum(row.start.n_solves for row in both if row.payload_kg != M_MIN)
+    assert ex.solves == ex.start.solves + ex.other.solves + fills and ex.time_s > 0
+
+
+def test_the_cli_reports_both_and_writes_each_search(tmp_path, study):
+    cfg = tmp_path / "arm.json"
+    cfg.write_text(json.dumps(link_dict(**ARM)), encoding="utf-8")
+    out = tmp_path / "out"
+    args = ["payload", str(cfg), "--no-compile", "--m-min", str(M_MIN), "--step", str(M_MAX - M_MIN), "--accuracy",
+            str(E), "--m-max", str(M_MAX), "--switch-at-fold", "heavier", "--compare-extremals"]
+    res = CliRunner().invoke(app, args + ["--json", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["extremals"]["cheapest"] == "other"
+    assert data["payload_max_kg"] == pytest.approx(study.extremals.payload_max_kg, rel=1e-9)
+    for name in ("extremal_start_attempts.csv", "extremal_other_attempts.csv", "payload_attempts.csv"):
+        assert (out / name).is_file()
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0 and "two extremals compared" in res.output and "the other" in res.output
+
+
+def test_compare_extremals_needs_the_switch():
+    with pytest.raises(InputError, match="compare_extremals = True: .* give switch_at_fold"):
+        find_madl(_spec(), compare_extremals=True, compile=False)
+    with pytest.raises(InputError, match="compare_extremals = 'yes': must be True or False"):
+        find_madl(_spec(), compare_extremals="yes", switch_at_fold=FoldSide.HEAVIER, compile=False)
+    res = CliRunner().invoke(app, ["payload", "paper-case1", "--compare-extremals", "--criterion", "feasible",
+                                   "--starts", "2"])
+    assert res.exit_code == 1 and "--compare-extremals: a choice of the touch search" in res.output
+
+
+# the comparison's logic, on attempts made up for it (no solves)
+
+def _attempt(m, cost, ratio=0.9, route=SeedRoute.WARM, converged=True):
+    return Attempt(payload_kg=m, status=SolveStatus.SUCCESS if converged else SolveStatus.NOT_CONVERGED, route=route,
+                   max_torque_ratio=ratio if converged else float("inf"), cost=cost,
+                   trajectory=types.SimpleNamespace(cost=cost))
+
+
+def _result(madl, *attempts):
+    status = PayloadStatus.NONE_ALLOWED if madl is None else PayloadStatus.BOUND
+    return PayloadResult(madl, Criterion.TOUCH, SearchMethod.BISECTION, 0.1, list(attempts), 1.0, status, "")
+
+
+def _never(side, m, near):
+    raise AssertionError(f"no solve expected ({side}, {m})")
+
+
+def test_an_order_that_changes_claims_no_cheapest():
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0), _attempt(2.5, 26.0, ratio=1.1))
+    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 21.0), _attempt(2.5, 25.0, ratio=1.1))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+    assert ex.cheapest is None and ex.result is None and not ex.success and ex.payload_max_kg is None
+    assert [row.cheaper for row in ex.rows] == [Side.OTHER, Side.START, Side.OTHER]
+    assert "neither is the cheaper everywhere: the start's extremal at 2 kg, the other at 1, 2.5 kg" in ex.message
+
+
+def test_each_side_is_solved_where_the_other_s_verdict_is_decided_from_its_nearest_attempt():
+    calls = []
+
+    def solve_on(side, m, near):
+        calls.append((side, m, near.payload_kg))
+        return _attempt(m, 100.0 + m, ratio=0.5)
+
+    start = _result(1.0, _attempt(1.0, 10.0), _attempt(3.0, 30.0, ratio=1.2), _attempt(2.0, 20.0, ratio=1.1))
+    other = _result(2.5, _attempt(1.0, 9.0), _attempt(3.0, 29.0, ratio=1.2), _attempt(2.5, 24.0))
+    ex = compare_extremals(start, other, solve_on, same=lambda a, b: False)
+    # the start's verdict is set at 1.0 (allowed) and 2.0 kg (not): the other extremal is solved at 2.0 kg from its
+    # 2.5 kg attempt; the other's at 2.5 and 3.0 kg: the start's extremal at 2.5 kg from its 2.0 (or 3.0) kg one
+    assert set(calls) in ({(Side.OTHER, 2.0, 2.5), (Side.START, 2.5, 2.0)},
+                          {(Side.OTHER, 2.0, 2.5), (Side.START, 2.5, 3.0)}) and len(calls) == 2
+    assert [row.payload_kg for row in ex.rows] == [1.0, 2.0, 2.5, 3.0]
+    # the filled costs (100 + m) make the start's extremal dearer at 2.0 and the other's dearer at 2.5: mixed
+    assert ex.cheapest is None
+
+
+def test_a_fill_from_no_neighbour_or_failed_is_not_compared():
+    def solve_on(side, m, near):
+        return _attempt(m, 1.0, route=SeedRoute.DEFAULT_AFTER_FAILURES) if m == 2.0 else \
+            _attempt(m, 0.0, converged=False)
+
+    start = _result(1.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0, ratio=1.1))
+    other = _result(2.5, _attempt(1.0, 9.0), _attempt(2.5, 24.0), _attempt(3.0, 29.0, ratio=1.2))
+    ex = compare_extremals(start, other, solve_on, same=lambda a, b: False)
+    assert all(row.cheaper in (None, Side.OTHER) for row in ex.rows)
+    assert [row.payload_kg for row in ex.rows if row.cheaper is not None] == [1.0]
+    assert next(row for row in ex.rows if row.payload_kg == 2.0).other is None
+    assert ex.cheapest is Side.OTHER and ex.payload_max_kg == 2.5 and ex.success
+    assert "(1, 1 to 1 kg" in ex.message
+
+
+def test_the_same_solution_on_both_sides_is_no_comparison():
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0))
+    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 20.0))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: a.cost == b.cost)
+    assert [row.same for row in ex.rows] == [False, True] and ex.cheapest is Side.OTHER
+    assert "at 2 kg the two searches found the same solution" in ex.message
+
+
+def test_no_other_extremal_is_said_and_is_not_a_success():
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0))
+    ex = compare_extremals(start, None, _never, why_no_other="no fold within 400 steps")
+    assert ex.cheapest is None and not ex.success and ex.rows == ()
+    assert ex.message.startswith("no other extremal to compare: no fold within 400 steps")
+    assert "2 kg (bound)" in ex.message
