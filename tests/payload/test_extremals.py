@@ -207,3 +207,38 @@ def test_no_other_extremal_is_said_and_is_not_a_success():
     assert ex.cheapest is None and not ex.success and ex.rows == ()
     assert ex.message.startswith("no other extremal to compare: no fold within 400 steps")
     assert "2 kg (bound)" in ex.message
+
+
+def test_a_switch_that_reaches_nothing_keeps_the_start_s_search_and_fails(monkeypatch):
+    """The start's search is not lost when the switch fails; the study says why and does not succeed."""
+    import madl.ocp.indirect.branch as branch_module
+
+    monkeypatch.setattr(branch_module, "across_fold", lambda branch, **kw: (None, "no fold met (made up)"))
+    study = find_madl(_spec(), m_min=M_MIN, step=M_MAX - M_MIN, e=E, m_max=M_MAX, compile=False,
+                      switch_at_fold=FoldSide.HEAVIER, compare_extremals=True)
+    ex = study.extremals
+    assert ex.other is None and ex.cheapest is None and not study.success
+    assert study.result.attempts is ex.start.attempts and study.result.status is PayloadStatus.NONE_ALLOWED
+    assert "no other extremal to compare: switch at a fold from 1.362 kg (heavier): no other extremal reached: " \
+           "no fold met (made up)" in study.result.message
+
+
+def test_the_two_searches_as_jobs_on_an_engine_give_the_in_process_study(study):
+    """``madl payload --compare-extremals`` runs the two searches as jobs (madl.sweeps.api.run_extremals); here on
+    the serial engine, whose jobs run the same function a Dask worker does. The switched job solves the first payload
+    itself, so it has one solve more than the in-process study's, and the same verdict."""
+    from madl.config.schema import LinkModel
+    from madl.sweeps.api import run_extremals
+    from madl.sweeps.engine import SerialEngine
+
+    config = dict(link_dict(**ARM), link_model="linear")
+    jobs = run_extremals(config, LinkModel.LINEAR, FoldSide.HEAVIER, SerialEngine(), m_min=M_MIN, step=M_MAX - M_MIN,
+                         e=E, m_max=M_MAX, compile=False)
+    ex, there = jobs.extremals, study.extremals
+    assert ex.cheapest is there.cheapest is Side.OTHER and jobs.success
+    assert ex.payload_max_kg == pytest.approx(there.payload_max_kg, rel=1e-12)
+    assert [row.payload_kg for row in ex.rows] == pytest.approx([row.payload_kg for row in there.rows], rel=1e-12)
+    assert ex.other.attempts[0].n_solves == 2 and ex.other.attempts[0].cost == pytest.approx(
+        there.other.attempts[0].cost, rel=1e-9)
+    with pytest.raises(InputError, match="switch_at_fold = 'heavier': must be a madl.payload.switch.FoldSide"):
+        run_extremals(config, LinkModel.LINEAR, "heavier", SerialEngine(), compile=False)

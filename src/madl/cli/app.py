@@ -26,7 +26,8 @@ from madl.cli.common import (AvoidChoice, CompileOption, FeasibleSearch, FigureF
                              trajectory_table, with_modes)
 from madl.cli.guard import close_out, open_out
 from madl.cli.studies import STUDIES, compare_table, extremals_table, print_obstacle_study, print_vibration_study
-from madl.cli.sweep import check_starts, is_sweep_folder, payload_starts, show_sweep, starts_table, sweep_command
+from madl.cli.sweep import (check_starts, is_sweep_folder, payload_extremals, payload_starts, show_sweep, starts_table,
+                             sweep_command)
 from madl.config.load import list_examples, load_config
 from madl.errors import InputError, MadlError
 from madl.io.jsonio import dumps
@@ -360,8 +361,8 @@ def payload(
     scan_max: float = typer.Option(10.0, "--scan-max", help="largest payload of the --scan grid [kg]"),
     starts: int = typer.Option(1, "--starts", help="feasible: solve the NLP from this many starts in parallel (Dask) "
                                                   "and report the best and every distinct maximum"),
-    workers: Optional[int] = typer.Option(None, "--workers", help="--starts: local cluster worker processes (default: one per core, at most --starts)"),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="--starts: an existing Dask scheduler, e.g. tcp://host:8786"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="--starts, --compare-extremals: local cluster worker processes (default: one per core, at most --starts; two for --compare-extremals)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="--starts, --compare-extremals: an existing Dask scheduler, e.g. tcp://host:8786"),
     compile_: CompileOption = True,
     seed: SeedOption = None,
     damping_homotopy: Optional[float] = typer.Option(
@@ -405,7 +406,7 @@ def payload(
     """
     from madl.io.folders import write_payload_folder
     from madl.ocp.problem import build_spec
-    from madl.payload.study import find_madl
+    from madl.payload.study import check_switch, find_madl
 
     formats = figure_formats(figure_format)
     check_starts(starts, [criterion])
@@ -430,6 +431,13 @@ def payload(
         folder = open_out(out_dir, "payload", force)
         if starts > 1:
             study = payload_starts(cfg, model.link_model, avoid, starts, workers, scheduler, m_max, compile_)
+        elif compare_extremals:
+            check_switch(criterion, method, switch_at_fold, True, damping_homotopy, 8 if scan else 0)
+            study = payload_extremals(cfg, model.link_model, avoid, switch_at_fold, workers, scheduler, dict(
+                search=SearchMethod(search.value), method=method, m_min=m_min, step=step, e=accuracy, m_max=m_max,
+                max_jump=max_jump, past_failures=past_failures, compile=compile_, intervals=None,
+                seed=None if seed is None else seed.seed(), arclength_steps=arclength_steps,
+                arclength_budget_s=arclength_budget))
         else:
             with err.status("MADL …") as status:
                 chosen = (SearchMethod.CONTINUATION if criterion is Criterion.FEASIBLE

@@ -9,6 +9,7 @@ ones (exit 130); the same command resumes.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import List, Optional
 
@@ -282,11 +283,10 @@ def _stored_rows(folder: Path, record: dict, figures: bool, formats):
     return rows, names
 
 
-def payload_starts(cfg, link_model, avoid, starts: int, workers, scheduler, m_max: float, compile_: bool):
-    """``madl payload --criterion feasible --starts K``: the K starts as jobs on a cluster; the PayloadStudy."""
+def _solved_config(cfg, link_model, avoid) -> dict:
+    """The config mapping as ``madl payload`` solves it (--link-model, --avoid applied), for workers to build the
+    same problem."""
     from madl.config.load import config_to_dict
-    from madl.sweeps.api import run_starts
-    from madl.sweeps.engine import dask_engine
 
     data = config_to_dict(cfg)
     data["link_model"] = link_model.value
@@ -295,13 +295,36 @@ def payload_starts(cfg, link_model, avoid, starts: int, workers, scheduler, m_ma
             data["obstacles"] = []
         elif data.get("task") is not None:
             data["task"].setdefault("avoidance", {})["method"] = avoid.value
-    import os
+    return data
 
+
+def payload_starts(cfg, link_model, avoid, starts: int, workers, scheduler, m_max: float, compile_: bool):
+    """``madl payload --criterion feasible --starts K``: the K starts as jobs on a cluster; the PayloadStudy."""
+    from madl.sweeps.api import run_starts
+    from madl.sweeps.engine import dask_engine
+
+    data = _solved_config(cfg, link_model, avoid)
     engine = dask_engine(scheduler, None if scheduler else (workers or min(starts, os.cpu_count() or 1)))
     try:
         with err.status(f"feasible: {starts} starts on {engine.description} …") as status:
             return run_starts(data, link_model, starts, engine, m_max=m_max, compile=compile_,
                               progress=lambda text: status.update(text + " …"))
+    finally:
+        engine.close()
+
+
+def payload_extremals(cfg, link_model, avoid, side, workers, scheduler, search: dict):
+    """``madl payload --switch-at-fold SIDE --compare-extremals``: the two touch searches as jobs on a cluster
+    (two workers by default, one per search), then the comparison here; the PayloadStudy."""
+    from madl.sweeps.api import run_extremals
+    from madl.sweeps.engine import dask_engine
+
+    data = _solved_config(cfg, link_model, avoid)
+    engine = dask_engine(scheduler, None if scheduler else (workers or 2))
+    try:
+        with err.status(f"touch: two extremals' searches on {engine.description} …") as status:
+            return run_extremals(data, link_model, side, engine, progress=lambda text: status.update(text + " …"),
+                                 **search)
     finally:
         engine.close()
 

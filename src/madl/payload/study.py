@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from madl.payload.extremals import ExtremalComparison
     from madl.payload.multistart import MultiStart
 
-__all__ = ["PayloadStudy", "find_madl", "feasible_seed", "study_of_starts", "TOUCH_NOTE"]
+__all__ = ["PayloadStudy", "find_madl", "compare_searches", "check_switch", "feasible_seed", "study_of_starts", "TOUCH_NOTE"]
 
 TOUCH_NOTE = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without the bounds, "
               "is what must stay inside them")
@@ -125,6 +125,31 @@ def study_of_starts(spec: OcpSpec, starts: "MultiStart") -> PayloadStudy:
     res = dataclasses.replace(res, message=f"{res.message}; {note}")
     return PayloadStudy(spec, res, seed=None, seed_note=f"{pick.seed_note} (start {pick.start.index} of {n})",
                         starts=starts)
+
+
+def check_switch(criterion: Criterion, method: Method, switch_at_fold, compare_extremals: bool = False,
+                 damping_homotopy: float | None = None, scan: int = 0) -> None:
+    """Raise InputError unless ``switch_at_fold`` (a FoldSide or None) and ``compare_extremals`` fit the study: a
+    touch search with the indirect method, without a damping route or a scan; the comparison needs the switch."""
+    if switch_at_fold is not None:
+        from madl.payload.switch import FoldSide
+
+        if not isinstance(switch_at_fold, FoldSide):
+            raise InputError(f"switch_at_fold = {switch_at_fold!r}: must be a madl.payload.switch.FoldSide "
+                             f"(lighter or heavier), or None")
+        if not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
+            raise InputError(f"switch_at_fold = {switch_at_fold.value}: a start of the touch search with the indirect "
+                             f"method (criterion = touch, method = indirect)")
+        if damping_homotopy is not None or scan:
+            what = (f"damping_homotopy = {damping_homotopy} s" if damping_homotopy is not None
+                    else f"scan = {scan}")
+            raise InputError(f"switch_at_fold = {switch_at_fold.value} with {what}: the switch starts the plain "
+                             f"search's first payload; use one or the other")
+    if not isinstance(compare_extremals, bool):
+        raise InputError(f"compare_extremals = {compare_extremals!r}: must be True or False")
+    if compare_extremals and switch_at_fold is None:
+        raise InputError("compare_extremals = True: compares the extremal the first solve lands on with the one "
+                         "across a fold of its branch; give switch_at_fold (lighter or heavier)")
 
 
 def find_madl(
@@ -223,25 +248,7 @@ def find_madl(
     if damping_homotopy is not None and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
         raise InputError(f"damping_homotopy = {damping_homotopy} s: a route of the touch search with the indirect "
                          f"method (criterion = touch, method = indirect)")
-    if switch_at_fold is not None:
-        from madl.payload.switch import FoldSide
-
-        if not isinstance(switch_at_fold, FoldSide):
-            raise InputError(f"switch_at_fold = {switch_at_fold!r}: must be a madl.payload.switch.FoldSide "
-                             f"(lighter or heavier), or None")
-        if not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
-            raise InputError(f"switch_at_fold = {switch_at_fold.value}: a start of the touch search with the indirect "
-                             f"method (criterion = touch, method = indirect)")
-        if damping_homotopy is not None or scan:
-            what = (f"damping_homotopy = {damping_homotopy} s" if damping_homotopy is not None
-                    else f"scan = {scan}")
-            raise InputError(f"switch_at_fold = {switch_at_fold.value} with {what}: the switch starts the plain "
-                             f"search's first payload; use one or the other")
-    if not isinstance(compare_extremals, bool):
-        raise InputError(f"compare_extremals = {compare_extremals!r}: must be True or False")
-    if compare_extremals and switch_at_fold is None:
-        raise InputError("compare_extremals = True: compares the extremal the first solve lands on with the one "
-                         "across a fold of its branch; give switch_at_fold (lighter or heavier)")
+    check_switch(criterion, method, switch_at_fold, compare_extremals, damping_homotopy, scan)
     limits = {k: v for k, v in (("arclength_steps", arclength_steps), ("arclength_budget_s", arclength_budget_s))
               if v is not None}
     if limits and not (criterion is Criterion.TOUCH and method is Method.INDIRECT):
@@ -327,9 +334,8 @@ def find_madl(
 
 
 def _compared(spec, solve_options, side, limits, run, say) -> PayloadStudy:
-    """``find_madl`` with ``compare_extremals``: the search on the start's extremal, the one switched at its fold
-    (from the same first solve), and the comparison (:mod:`madl.payload.extremals`)."""
-    from madl.payload.extremals import Side, compare_extremals
+    """``find_madl`` with ``compare_extremals``, in this process: the search on the start's extremal, the one
+    switched at its fold (from the same first solve), then :func:`compare_searches`."""
     from madl.payload.switch import SwitchError, switched_evaluator, with_switch_note
 
     started = time.perf_counter()
@@ -339,16 +345,35 @@ def _compared(spec, solve_options, side, limits, run, say) -> PayloadStudy:
     other, why = None, ""
     try:
         other = with_switch_note(run(switched_evaluator(touch_evaluator(spec, solve_options, **limits), spec,
-                                                        solve_options, side,
-                                                        first=start.attempts[0])))
+                                                        solve_options, side, first=start.attempts[0])))
     except SwitchError as exc:
         why = str(exc)
-    # each extremal at the payloads that decide the other's verdict: continued from its own nearest attempt,
-    # without the routes that start from no neighbour (their answer may be a third extremal)
-    # (one evaluator for each extremal: what one learns of its branch, its folds and steps, is not the other's)
-    fills = {k: touch_evaluator(spec, solve_options, other_extremal=False, **limits) for k in Side}
+    return compare_searches(spec, start, other, why, solve_options=solve_options, limits=limits, progress=say,
+                            started_s=started)
+
+
+def compare_searches(spec: OcpSpec, start: PayloadResult, other: PayloadResult | None, why_no_other: str = "", *,
+                     solve_options=None, limits: dict | None = None, progress: Callable[[str], None] | None = None,
+                     started_s: float | None = None) -> PayloadStudy:
+    """The study of two touch searches of ``spec``, on the start's extremal and across its fold (``other``; None
+    when the switch reached nothing, for the reason ``why_no_other``): each extremal solved where the other's
+    verdict is decided, and the comparison (:func:`~madl.payload.extremals.compare_extremals`).
+
+    ``solve_options`` (IndirectOptions) and ``limits`` (``arclength_steps``, ``arclength_budget_s``) are the
+    searches' own; ``started_s``, the ``time.perf_counter()`` when the study began (its time includes the searches).
+    The study's ``result`` is the cheapest extremal's search, or the start's when none is the cheaper everywhere.
+    """
+    from madl.ocp.solve import options_for
+    from madl.payload.extremals import Side, compare_extremals
+
+    say = progress or (lambda text: None)
+    started = time.perf_counter() if started_s is None else started_s
+    solve_options = solve_options or options_for(Method.INDIRECT)
+    # (one evaluator for each extremal: what one learns of its branch, its folds and steps, is not the other's;
+    # without the routes that start from no neighbour, whose answer may be a third extremal)
+    fills = {k: touch_evaluator(spec, solve_options, other_extremal=False, **(limits or {})) for k in Side}
     say("touch: each extremal at the payloads that set the other's MADL")
-    comparison = compare_extremals(start, other, lambda k, m, near: fills[k](m, near), why_no_other=why)
+    comparison = compare_extremals(start, other, lambda k, m, near: fills[k](m, near), why_no_other=why_no_other)
     comparison = dataclasses.replace(comparison, time_s=time.perf_counter() - started)
     chosen = comparison.result or start
     result = dataclasses.replace(chosen, message=f"{chosen.message}. Two extremals compared: {comparison.message}")

@@ -1,7 +1,9 @@
-"""The Python entry points: :func:`sweep` (``madl sweep``) and :func:`run_starts` (``madl payload --starts K``)."""
+"""The Python entry points: :func:`sweep` (``madl sweep``), :func:`run_starts` (``madl payload --starts K``) and
+:func:`run_extremals` (``madl payload --compare-extremals``)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -13,7 +15,7 @@ from madl.sweeps.jobs import Case, Job, PointTask, SweepSettings, run_job
 from madl.sweeps.runner import Progress, SweepResult, plan_sweep, run_sweep
 from madl.sweeps.vary import Vary, parse_path, parse_values
 
-__all__ = ["sweep", "run_starts", "make_engine"]
+__all__ = ["sweep", "run_starts", "run_extremals", "make_engine", "ExtremalJob", "search_extremal"]
 
 
 def make_engine(scheduler: str | None = None, workers: int | None = None, serial: bool = False):
@@ -144,3 +146,77 @@ def run_starts(config: dict, link_model: LinkModel, starts: int, engine, *, m_ma
         engine.cancel(list(handles))
         raise
     return study_of_starts(spec, combine_starts(outcomes))
+
+
+@dataclass(frozen=True)
+class ExtremalJob:
+    """One of the two touch searches of ``madl payload --compare-extremals``, as a worker runs it: the config as
+    solved, the link model, the side of the fold to switch at (None: the extremal the first solve lands on), and
+    :func:`~madl.payload.study.find_madl`'s other arguments."""
+
+    config: dict
+    link_model: LinkModel
+    side: object = None  # madl.payload.switch.FoldSide, or None
+    search: dict = field(default_factory=dict)
+
+    def spec(self):
+        from madl.config.load import parse_config
+        from madl.model.model import build_model
+        from madl.ocp.problem import build_spec
+
+        return build_spec(build_model(parse_config(self.config), self.link_model), impose_bounds=False)
+
+
+def search_extremal(job: ExtremalJob):
+    """The touch search of ``job`` (a worker's job): its PayloadResult, every attempt with its trajectory (the
+    comparison continues each extremal from them). A switch that reaches no other extremal raises its
+    :class:`~madl.payload.switch.SwitchError`, which the client turns into the comparison's reason."""
+    from madl.payload.study import find_madl
+
+    return find_madl(job.spec(), Criterion.TOUCH, switch_at_fold=job.side, **job.search).result
+
+
+def run_extremals(config: dict, link_model: LinkModel, side, engine, *, progress: Callable[[str], None] | None = None,
+                  **search):
+    """``madl payload --compare-extremals``: the searches on the start's extremal and across its fold on ``side``
+    as two jobs on ``engine`` (at the same time where it has two workers), then each extremal solved here where the
+    other's verdict is decided (:func:`madl.payload.study.compare_searches`); the PayloadStudy.
+
+    ``config`` is the config mapping as solved; ``search`` holds :func:`~madl.payload.study.find_madl`'s touch
+    arguments (m_min, step, e, m_max, search, max_jump, past_failures, compile, intervals, seed, arclength_steps,
+    arclength_budget_s). The switched search solves the first payload itself (the two run apart), one solve more
+    than in one process.
+    """
+    import time
+
+    from madl.ocp.solve import options_for
+    from madl.payload.extremals import Side
+    from madl.payload.study import check_switch, compare_searches
+    from madl.payload.switch import SwitchError
+
+    check_switch(Criterion.TOUCH, Method(search.get("method", Method.INDIRECT)), side, True)
+    say = progress or (lambda text: None)
+    started = time.perf_counter()
+    jobs = {Side.START: ExtremalJob(config, link_model, None, dict(search)),
+            Side.OTHER: ExtremalJob(config, link_model, side, dict(search))}
+    spec = jobs[Side.START].spec()  # built here first: a bad config fails before any job is sent
+    handles = {engine.submit(search_extremal, job): k for k, job in jobs.items()}
+    found, why = {}, ""
+    try:
+        for h, value, exc in engine.results(list(handles)):
+            k = handles[h]
+            if exc is not None and not (k is Side.OTHER and isinstance(exc, SwitchError)):
+                raise exc
+            found[k] = value
+            why = str(exc) if exc is not None else why
+            say(f"touch: the search {'across the fold' if k is Side.OTHER else 'on the start extremal'} is done"
+                + ("" if value is None else f": {value.status.value}"))
+    except KeyboardInterrupt:
+        engine.cancel(list(handles))
+        raise
+    seeded = {} if search.get("seed") is None else {"seed": search["seed"]}
+    options = options_for(Method.INDIRECT, compile=search.get("compile", True), intervals=search.get("intervals"),
+                          **seeded)
+    limits = {k: search[k] for k in ("arclength_steps", "arclength_budget_s") if search.get(k) is not None}
+    return compare_searches(spec, found[Side.START], found[Side.OTHER], why, solve_options=options, limits=limits,
+                            progress=say, started_s=started)
