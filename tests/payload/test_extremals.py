@@ -12,6 +12,7 @@ independent warm starts, not taken from the comparison.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import types
 
@@ -54,10 +55,24 @@ def cheaper():
     return out
 
 
+SOLVES: list[int] = []  # the trajectory solves the study made, counted at the solver's entry point
+
+
 @pytest.fixture(scope="module")
 def study():
-    return find_madl(_spec(), m_min=M_MIN, step=M_MAX - M_MIN, e=E, m_max=M_MAX, compile=False,
-                     switch_at_fold=FoldSide.HEAVIER, compare_extremals=True)
+    import importlib
+
+    module = importlib.import_module("madl.ocp.solve")  # (madl.ocp's ``solve`` is the function)
+    plain = module.solve
+
+    def counted(*args, **kwargs):
+        SOLVES.append(1)
+        return plain(*args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(module, "solve", counted)
+        return find_madl(_spec(), m_min=M_MIN, step=M_MAX - M_MIN, e=E, m_max=M_MAX, compile=False,
+                         switch_at_fold=FoldSide.HEAVIER, compare_extremals=True)
 
 
 def test_the_cheapest_extremal_s_madl_is_where_that_extremal_crosses_its_envelope(study, cheaper):
@@ -101,9 +116,9 @@ def test_the_start_s_extremal_allows_nothing_and_costs_more_at_every_payload_com
     assert summary["extremals"]["cheapest"] == "other" and summary["success"]
     assert summary["extremals"]["payload_max_kg"] == summary["payload_max_kg"] == ex.payload_max_kg
     assert summary["extremals"]["start"]["status"] == "none_allowed"
-    # every solve counted: both searches and the start's extremal at the other's decisive payloads
-    fills = sum(row.start.n_solves for row in both if row.payload_kg != M_MIN)
-    assert ex.solves == ex.start.solves + ex.other.solves + fills and ex.time_s > 0
+    # every solve counted, the comparison's own too: as many as the solver was called
+    assert ex.solves == len(SOLVES) > ex.start.solves + ex.other.solves and ex.time_s > 0
+    assert summary["solves"] == ex.solves and summary["time_s"] == ex.time_s
 
 
 def test_the_cli_reports_both_and_writes_each_search(tmp_path, study):
@@ -138,7 +153,7 @@ def test_compare_extremals_needs_the_switch():
 def _attempt(m, cost, ratio=0.9, route=SeedRoute.WARM, converged=True):
     return Attempt(payload_kg=m, status=SolveStatus.SUCCESS if converged else SolveStatus.NOT_CONVERGED, route=route,
                    max_torque_ratio=ratio if converged else float("inf"), cost=cost,
-                   trajectory=types.SimpleNamespace(cost=cost))
+                   trajectory=types.SimpleNamespace(cost=cost, solver_stats={}))
 
 
 def _result(madl, *attempts):
@@ -178,7 +193,7 @@ def test_each_side_is_solved_where_the_other_s_verdict_is_decided_from_its_neare
     assert ex.cheapest is None
 
 
-def test_a_fill_from_no_neighbour_or_failed_is_not_compared():
+def test_a_fill_that_fails_or_comes_from_no_neighbour_is_not_compared_and_refuses_the_claim():
     def solve_on(side, m, near):
         return _attempt(m, 1.0, route=SeedRoute.DEFAULT_AFTER_FAILURES) if m == 2.0 else \
             _attempt(m, 0.0, converged=False)
@@ -186,11 +201,64 @@ def test_a_fill_from_no_neighbour_or_failed_is_not_compared():
     start = _result(1.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0, ratio=1.1))
     other = _result(2.5, _attempt(1.0, 9.0), _attempt(2.5, 24.0), _attempt(3.0, 29.0, ratio=1.2))
     ex = compare_extremals(start, other, solve_on, same=lambda a, b: False)
-    assert all(row.cheaper in (None, Side.OTHER) for row in ex.rows)
     assert [row.payload_kg for row in ex.rows if row.cheaper is not None] == [1.0]
-    assert next(row for row in ex.rows if row.payload_kg == 2.0).other is None
-    assert ex.cheapest is Side.OTHER and ex.payload_max_kg == 2.5 and ex.success
-    assert "(1, 1 to 1 kg" in ex.message
+    rows = {row.payload_kg: row for row in ex.rows}
+    assert rows[2.0].other is None and "decided from no neighbour" in rows[2.0].missing
+    assert rows[2.5].start is None and "did not converge" in rows[2.5].missing
+    # the other extremal is the cheaper wherever both were solved (1.0 kg), but its own MADL (2.5 kg) and the payload
+    # above it (3.0 kg) were never compared: no claim
+    assert ex.cheapest is None and not ex.success and ex.payload_max_kg is None
+    assert "but no cheapest-extremal MADL is claimed: it was not compared at 2.5, 3 kg" in ex.message
+    assert "not compared at 2 kg (other: continued from 2.5 kg, it was decided from no neighbour" in ex.message
+
+
+def test_attempts_continued_from_a_solve_from_no_neighbour_are_off_the_extremal():
+    from madl.payload.extremals import on_extremal
+
+    def continued(m, cost, near, ratio=0.9):
+        return dataclasses.replace(_attempt(m, cost, ratio=ratio), continued_from_kg=near)
+
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(1.5, 15.0, route=SeedRoute.DEFAULT_AFTER_FAILURES),
+                    continued(2.0, 20.0, 1.5), continued(2.5, 25.0, 2.0, ratio=1.1), continued(1.25, 12.0, 1.0))
+    assert [a.payload_kg for a in on_extremal(start)] == [1.0, 1.25]
+    other = _result(2.0, _attempt(1.0, 11.0), _attempt(2.0, 21.0), _attempt(2.5, 26.0, ratio=1.1))
+    # the start's MADL (2.0 kg) is set by a solve continued from the default seed's: it is not that extremal's
+    ex = compare_extremals(start, other, lambda side, m, near: _attempt(m, 0.0, converged=False),
+                           same=lambda a, b: False)
+    assert ex.cheapest is None
+    assert "start: its search's solve here is off its extremal" in next(r for r in ex.rows if r.payload_kg == 2.0).missing
+
+
+def test_a_tie_refuses_the_claim_and_the_m_max_case_needs_only_its_madl():
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0))
+    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 20.0 * (1 + 1e-10)))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+    assert ex.rows[1].tie and ex.rows[1].cheaper is None and ex.cheapest is None
+    assert "cost the same (to the solver's tolerance) at 2 kg" in ex.message
+    # m_max: the largest allowed payload is the only decisive one
+    other = dataclasses.replace(_result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 19.0)), status=PayloadStatus.M_MAX)
+    assert decisive_payloads(other) == [2.0]
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+    assert ex.cheapest is Side.OTHER and ex.payload_max_kg == 2.0 and ex.success
+
+
+def test_none_allowed_on_both_is_an_answer_without_a_madl():
+    start = _result(None, _attempt(1.0, 10.0, ratio=1.2))
+    other = _result(None, _attempt(1.0, 9.0, ratio=1.3))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+    assert decisive_payloads(start) == [1.0]
+    assert ex.cheapest is Side.OTHER and ex.payload_max_kg is None and not ex.success
+    assert "the touch MADL of the cheapest of these two extremals is none allowed" in ex.message
+
+
+def test_first_solves_that_disagree_refuse_the_claim():
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0))
+    far = _attempt(1.0, 9.0, route=SeedRoute.ACROSS_FOLD)
+    far = dataclasses.replace(far, trajectory=types.SimpleNamespace(cost=9.0, solver_stats={"fold_switch": {
+        "start_cost": 10.001, "fold_payload_kg": 0.8, "side": "lighter"}}))
+    other = _result(2.0, far, _attempt(2.0, 19.0))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+    assert ex.cheapest is None and "first solves disagree (J = 10 and 10.001)" in ex.message
 
 
 def test_the_same_solution_on_both_sides_is_no_comparison():
@@ -242,3 +310,79 @@ def test_the_two_searches_as_jobs_on_an_engine_give_the_in_process_study(study):
         there.other.attempts[0].cost, rel=1e-9)
     with pytest.raises(InputError, match="switch_at_fold = 'heavier': must be a madl.payload.switch.FoldSide"):
         run_extremals(config, LinkModel.LINEAR, "heavier", SerialEngine(), compile=False)
+
+
+class _DyingEngine:
+    """An engine whose jobs all come back as a lost worker (as Dask reports a KilledWorker)."""
+
+    description = "a test engine"
+
+    def __init__(self):
+        self.cancelled = []
+
+    def submit(self, fn, arg):
+        return len(self.cancelled) + id(arg)
+
+    def results(self, handles):
+        for h in handles:
+            yield h, None, RuntimeError("worker killed\nwith a second line")
+
+    def lost(self, exc):
+        return True
+
+    def cancel(self, handles):
+        self.cancelled.append(list(handles))
+
+
+def test_a_lost_worker_is_a_madl_error_naming_the_search_and_the_other_job_is_cancelled():
+    from madl.config.schema import LinkModel
+    from madl.errors import MadlError
+    from madl.sweeps.api import run_extremals
+
+    engine = _DyingEngine()
+    config = dict(link_dict(**ARM), link_model="linear")
+    with pytest.raises(MadlError, match=r"the touch search (on the extremal the first solve lands on|across the "
+                                        r"fold) did not finish on a test engine: its worker died or the job was "
+                                        r"cancelled \(RuntimeError: worker killed\)$"):
+        run_extremals(config, LinkModel.LINEAR, FoldSide.HEAVIER, engine, compile=False)
+    assert engine.cancelled and len(engine.cancelled[0]) == 2
+
+
+def test_the_cli_without_a_cheapest_extremal_reports_no_madl_and_exits_1(tmp_path, monkeypatch):
+    """The study's answer is the cheapest extremal's: with none, no MADL, no trajectory, exit 1."""
+    import madl.cli.app as cli
+    from madl.payload.study import PayloadStudy
+
+    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0), _attempt(2.5, 26.0, ratio=1.1))
+    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 21.0), _attempt(2.5, 25.0, ratio=1.1))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+
+    def fake(cfg, link_model, avoid, side, workers, scheduler, search):
+        return PayloadStudy(_spec(False), dataclasses.replace(start, message=ex.message), extremals=ex)
+
+    monkeypatch.setattr(cli, "payload_extremals", fake)
+    cfg = tmp_path / "arm.json"
+    cfg.write_text(json.dumps(link_dict(**ARM)), encoding="utf-8")
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["payload", str(cfg), "--no-compile", "--switch-at-fold", "heavier",
+                                   "--compare-extremals", "--json", "--out", str(out)])
+    assert res.exit_code == 1
+    data = json.loads(res.stdout)
+    assert data["payload_max_kg"] is None and data["status"] == "no_cheapest_extremal" and not data["success"]
+    assert data["binding_actuator"] is None and data["extremals"]["cheapest"] is None
+    assert not (out / "trajectory.csv").exists() and (out / "extremal_other_attempts.csv").is_file()
+    assert "neither is the cheaper everywhere" in res.output
+
+
+@pytest.mark.parametrize("extra, match", [
+    ([], "compare_extremals = True: compares the extremal the first solve lands on"),
+    (["--switch-at-fold", "lighter", "--method", "direct"], "switch_at_fold = lighter: a start of the touch search"),
+    (["--switch-at-fold", "lighter", "--scan"], "with scan = 8"),
+    (["--switch-at-fold", "lighter", "--damping-homotopy", "1e-4"], "with damping_homotopy = 0.0001 s"),
+])
+def test_the_cli_checks_the_comparison_s_options_before_any_job(extra, match, monkeypatch):
+    import madl.cli.app as cli
+
+    monkeypatch.setattr(cli, "payload_extremals", _never)  # no cluster is started
+    res = CliRunner().invoke(app, ["payload", "paper-case1", "--compare-extremals", *extra])
+    assert res.exit_code == 1 and match in res.output and "Traceback" not in res.output

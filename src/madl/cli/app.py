@@ -382,7 +382,8 @@ def payload(
         False, "--compare-extremals", help="touch, with --switch-at-fold: run the search on the extremal the first "
         "solve lands on too, solve each extremal where the other's MADL is decided, and report the MADL of the one "
         "that is the cheaper at every payload compared (the paper's optimal motion) beside the other's; exits 1 "
-        "unless one is the cheaper everywhere and its search ends on a bound (two searches: twice the time)"),
+        "unless one is the cheaper everywhere, was compared where its own MADL is decided, and its search ends on a "
+        "bound (the two searches run as Dask jobs: --workers, --scheduler)"),
     arclength_steps: Optional[int] = typer.Option(
         None, "--arclength-steps", help="touch, indirect: most steps of each pseudo-arclength continuation in the "
         "payload (default 60); raise it, with --arclength-budget, for a branch that needs many points"),

@@ -106,7 +106,9 @@ def write_payload_folder(folder: Path, study, formats=("png",)) -> list[str]:
     if study.scan:
         files += write_figure(scan_figure(list(study.scan) + list(res.attempts)), folder, "payload_scan", formats)
     summary = study.summary()
-    if res.trajectory is not None:
+    # --compare-extremals without a cheapest extremal: no trajectory is the answer's
+    answered = study.extremals is None or study.extremals.cheapest is not None
+    if res.trajectory is not None and answered:
         title = f"{summary['config']} at {res.payload_max_kg:.4g} kg ({res.criterion.value})"
         files += trajectory_figure_files(spec.model, res.trajectory, folder, title, config_obstacles(cfg, spec), formats)
         summary["files"] = ["summary.json", "trajectory.csv", *files]

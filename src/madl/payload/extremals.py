@@ -22,7 +22,8 @@ from typing import Callable
 from madl.io.jsonio import jsonable
 from madl.payload.result import Attempt, PayloadResult
 
-__all__ = ["Side", "ComparedPayload", "ExtremalComparison", "compare_extremals", "decisive_payloads", "on_extremal"]
+__all__ = ["Side", "ComparedPayload", "ExtremalComparison", "compare_extremals", "decisive_payloads", "on_extremal",
+           "FIRST_SOLVE_AGREEMENT"]
 
 
 class Side(enum.Enum):
@@ -34,17 +35,27 @@ class Side(enum.Enum):
 
 @dataclass(frozen=True)
 class ComparedPayload:
-    """The two extremals at one payload: each one's attempt (None where it was not solved on its extremal)."""
+    """The two extremals at one payload: each one's attempt (None where it was not solved on its extremal, and
+    ``missing`` then says why)."""
 
     payload_kg: float
     start: Attempt | None
     other: Attempt | None
     same: bool = False  # both solves are one solution (madl.payload.switch.same_solution): the searches met
+    missing: str = ""
+
+    @property
+    def tie(self) -> bool:
+        """Two solutions whose costs agree to SAME_COST (relative): neither is the cheaper here."""
+        from madl.payload.switch import SAME_COST
+
+        return (not self.same and self.start is not None and self.other is not None
+                and abs(self.other.cost - self.start.cost) <= SAME_COST * abs(self.start.cost))
 
     @property
     def cheaper(self) -> Side | None:
-        """The side that costs less here; None when one side is missing or both are the same solution."""
-        if self.same or self.start is None or self.other is None:
+        """The side that costs less here; None when one side is missing, both are the same solution, or a tie."""
+        if self.same or self.start is None or self.other is None or self.tie:
             return None
         return Side.START if self.start.cost < self.other.cost else Side.OTHER
 
@@ -56,9 +67,12 @@ class ComparedPayload:
 
         cheaper = self.cheaper
         return jsonable({"payload_kg": self.payload_kg, "start": side(self.start), "other": side(self.other),
-                         "same_solution": self.same, "cheaper": None if cheaper is None else cheaper.value,
-                         "relative_cost_difference": None if cheaper is None
-                         else (self.other.cost - self.start.cost) / abs(self.start.cost)})
+                         "same_solution": self.same, "tie": self.tie,
+                         "cheaper": None if cheaper is None else cheaper.value,
+                         # (J_other - J_start) / |J_start|: negative where the extremal across the fold is cheaper
+                         "other_minus_start_relative": None if cheaper is None
+                         else (self.other.cost - self.start.cost) / abs(self.start.cost),
+                         "missing": self.missing or None})
 
 
 @dataclass(frozen=True)
@@ -124,8 +138,18 @@ class ExtremalComparison:
 
 def on_extremal(result: PayloadResult) -> list[Attempt]:
     """The converged attempts of ``result`` that lie on the extremal its search follows: not those decided by a
-    solve from no neighbour (the default seed after failures, the direct solver), which may lie on another."""
-    return [a for a in result.attempts if a.converged and not a.route.from_no_neighbour]
+    solve from no neighbour (the default seed after failures, the direct solver), which may lie on another, nor
+    those continued from them (``continued_from_kg``), in the order tried."""
+    off: list[float] = []
+    out = []
+    for a in result.attempts:
+        if not a.converged:
+            continue
+        if a.route.from_no_neighbour or (a.continued_from_kg is not None and _near(off, a.continued_from_kg)):
+            off.append(a.payload_kg)
+        else:
+            out.append(a)
+    return out
 
 
 def decisive_payloads(result: PayloadResult) -> list[float]:
@@ -138,8 +162,21 @@ def decisive_payloads(result: PayloadResult) -> list[float]:
     return [m_star] + ([min(above)] if above else [])
 
 
+def _same_payload(a: float, b: float) -> bool:
+    return abs(a - b) <= 1e-12 * max(1.0, abs(b))
+
+
+def _near(payloads: list[float], m: float) -> bool:
+    return any(_same_payload(p, m) for p in payloads)
+
+
 def _at(attempts: list[Attempt], m: float) -> Attempt | None:
-    return next((a for a in attempts if abs(a.payload_kg - m) <= 1e-12 * max(1.0, m)), None)
+    return next((a for a in attempts if _same_payload(a.payload_kg, m)), None)
+
+
+# the two searches' first solves (the same problem from the same seed) agree to this, relative, or the comparison is
+# refused: on one machine they are the same computation; on a cluster whose workers differ they might not be
+FIRST_SOLVE_AGREEMENT = 1e-6
 
 
 def compare_extremals(start: PayloadResult, other: PayloadResult | None,
@@ -147,12 +184,16 @@ def compare_extremals(start: PayloadResult, other: PayloadResult | None,
                       same: Callable[[object, object], bool] | None = None) -> ExtremalComparison:
     """Compare the searches ``start`` and ``other`` payload by payload (module docstring).
 
-    ``solve_on(side, m, near)`` solves the problem at m continued from the converged attempt ``near`` of that
-    side's search (a touch evaluator, one for each side); it is called for each decisive payload of one search (:func:`decisive_payloads`) at which the other
-    has no attempt on its extremal, from that one's nearest. An answer decided from no neighbour (route
-    ``from_no_neighbour``) may lie on a third extremal and is not compared. ``same(a, b)`` says two trajectories
-    are one solution (default :func:`madl.payload.switch.same_solution`). ``other`` None: the switch reached no
-    other extremal, for the reason ``why_no_other``.
+    ``solve_on(side, m, near)`` solves the problem at m continued from the converged attempt ``near`` of that side's
+    search (a touch evaluator, one for each side). It is called for each decisive payload of one search
+    (:func:`decisive_payloads`) at which the other has no attempt on its extremal (:func:`on_extremal`), from that
+    one's nearest. An answer that failed, or was decided from no neighbour (it may lie on a third extremal), is not
+    compared, and its row says so. ``same(a, b)`` says two trajectories are one solution (default
+    :func:`madl.payload.switch.same_solution`). ``other`` None: the switch reached no other extremal, for the
+    reason ``why_no_other``.
+
+    A cheapest extremal is claimed only when it costs less at every payload where both were solved (same solutions
+    not counted, ties refusing the claim), and both were solved at each of its own decisive payloads.
     """
     if same is None:
         from madl.payload.switch import same_solution as same
@@ -161,29 +202,78 @@ def compare_extremals(start: PayloadResult, other: PayloadResult | None,
             f"no other extremal to compare: {why_no_other}; the MADL of the extremal the search started on: "
             f"{_verdict(start)}"), solves=start.solves)
     found = {Side.START: on_extremal(start), Side.OTHER: on_extremal(other)}
-    filled = {Side.START: [], Side.OTHER: []}
+    filled: dict[Side, list[Attempt]] = {Side.START: [], Side.OTHER: []}
+    missing: dict[tuple[Side, float], str] = {}
     solves = start.solves + other.solves
     for side, res in ((Side.START, start), (Side.OTHER, other)):
         twin = Side.OTHER if side is Side.START else Side.START
         for m in decisive_payloads(res):
-            if _at(found[twin], m) is not None or _at(filled[twin], m) is not None or not found[twin]:
+            if _at(found[side], m) is None:
+                own = _at(res.attempts, m)
+                missing[side, m] = ("its search's solve here did not converge" if own is None or not own.converged
+                                    else f"its search's solve here is off its extremal (route {own.route.value}, or "
+                                         f"continued from such a solve)")
+            if _at(found[twin], m) is not None or _at(filled[twin], m) is not None or (twin, m) in missing:
+                continue
+            if not found[twin]:
+                missing[twin, m] = "its search has no converged solve on its extremal to continue from"
                 continue
             near = min(found[twin], key=lambda a: abs(a.payload_kg - m))
             attempt = solve_on(twin, m, near)
             solves += attempt.n_solves
-            if attempt.converged and not attempt.route.from_no_neighbour:
+            if not attempt.converged:
+                missing[twin, m] = (f"continued from {near.payload_kg:.4g} kg, its solve did not converge "
+                                    f"({attempt.status.value})")
+            elif attempt.route.from_no_neighbour:
+                missing[twin, m] = (f"continued from {near.payload_kg:.4g} kg, it was decided from no neighbour "
+                                    f"(route {attempt.route.value}): maybe another extremal")
+            else:
                 filled[twin].append(attempt)
     rows = []
     pool = {side: found[side] + filled[side] for side in Side}
-    for m in sorted({a.payload_kg for side in Side for a in pool[side]}):
+    payloads = sorted({a.payload_kg for side in Side for a in pool[side]} | {m for _, m in missing})
+    for m in _distinct(payloads):
         a, b = _at(pool[Side.START], m), _at(pool[Side.OTHER], m)
         one = a is not None and b is not None and a.trajectory is not None and b.trajectory is not None \
             and same(a.trajectory, b.trajectory)
-        rows.append(ComparedPayload(m, a, b, one))
+        why = "; ".join(f"{side.value}: {text}" for (side, p), text in missing.items() if _same_payload(p, m))
+        rows.append(ComparedPayload(m, a, b, one, why))
+    cheapest, refused = _cheapest(start, other, rows)
+    return ExtremalComparison(start, other, tuple(rows), cheapest,
+                              _message(start, other, rows, cheapest, refused), solves=solves)
+
+
+def _distinct(payloads: list[float]) -> list[float]:
+    out: list[float] = []
+    for m in payloads:
+        if not _near(out, m):
+            out.append(m)
+    return out
+
+
+def _cheapest(start, other, rows) -> tuple[Side | None, str]:
+    """The side cheaper at every compared row, checked at its own decisive payloads; else None and why not."""
     order = {row.cheaper for row in rows if row.cheaper is not None}
-    cheapest = next(iter(order)) if len(order) == 1 else None
-    return ExtremalComparison(start, other, tuple(rows), cheapest, _message(start, other, rows, cheapest),
-                              solves=solves)
+    if len(order) != 1:
+        return None, ""
+    side = next(iter(order))
+    ties = [row.payload_kg for row in rows if row.tie]
+    if ties:
+        return None, (f"the two cost the same (to the solver's tolerance) at {', '.join(f'{m:.4g}' for m in ties)} kg, "
+                      f"so neither is the cheaper everywhere")
+    record = other.fold_switch
+    first = start.attempts[0] if start.attempts else None
+    if record is not None and first is not None and first.converged and not (
+            abs(record["start_cost"] - first.cost) <= FIRST_SOLVE_AGREEMENT * abs(first.cost)):
+        return None, (f"the two searches' first solves disagree (J = {first.cost:.9g} and {record['start_cost']:.9g}), "
+                      f"so they did not start from one extremal")
+    chosen = start if side is Side.START else other
+    unchecked = [m for m in decisive_payloads(chosen)
+                 if not any(_same_payload(row.payload_kg, m) and (row.cheaper is side or row.same) for row in rows)]
+    if unchecked:
+        return None, (f"it was not compared at {', '.join(f'{m:.4g}' for m in unchecked)} kg, which decide"
+                      f"{'s' if len(unchecked) == 1 else ''} its own MADL (the rows say why)")
+    return side, ""
 
 
 def _verdict(res: PayloadResult) -> str:
@@ -192,25 +282,34 @@ def _verdict(res: PayloadResult) -> str:
     return f"{res.payload_max_kg:.4g} kg ({res.status.value})"
 
 
-def _message(start, other, rows, cheapest) -> str:
+def _message(start, other, rows, cheapest, refused) -> str:
     both = [row for row in rows if row.cheaper is not None]
     met = [row.payload_kg for row in rows if row.same]
     text = (f"the extremal the search started on: {_verdict(start)}; the extremal across the fold: "
             f"{_verdict(other)}")
+    order = {row.cheaper for row in both}
+    name = {Side.START: "the start's extremal", Side.OTHER: "the extremal across the fold"}
     if not both:
         text += "; no payload where both were solved on their own extremals, so the cheapest is not known"
-    elif cheapest is None:
+    elif len(order) > 1:
         by = {side: [f"{row.payload_kg:.4g}" for row in both if row.cheaper is side] for side in Side}
         text += (f"; neither is the cheaper everywhere: the start's extremal at {', '.join(by[Side.START])} kg, the "
                  f"other at {', '.join(by[Side.OTHER])} kg, so no cheapest-extremal MADL is claimed")
     else:
+        side = next(iter(order))
         gaps = [abs(row.other.cost - row.start.cost) / abs(row.start.cost) for row in both]
-        name = "the start's extremal" if cheapest is Side.START else "the extremal across the fold"
-        text += (f"; {name} is the cheaper at every payload where both were solved ({len(both)}, "
+        text += (f"; {name[side]} is the cheaper at every payload where both were solved ({len(both)}, "
                  f"{min(r.payload_kg for r in both):.4g} to {max(r.payload_kg for r in both):.4g} kg, by "
-                 f"{100 * min(gaps):.2g} to {100 * max(gaps):.2g} %): the touch MADL of the cheapest of these two extremals is "
-                 f"{_verdict(start if cheapest is Side.START else other)}")
+                 f"{100 * min(gaps):.2g} to {100 * max(gaps):.2g} %)")
+        if cheapest is None:
+            text += f", but no cheapest-extremal MADL is claimed: {refused}"
+        else:
+            text += (f": the touch MADL of the cheapest of these two extremals is "
+                     f"{_verdict(start if cheapest is Side.START else other)}")
     if met:
         text += (f"; at {', '.join(f'{m:.4g}' for m in met)} kg the two searches found the same solution (there they "
                  f"are on one extremal)")
+    gaps = [f"{row.payload_kg:.4g} kg ({row.missing})" for row in rows if row.missing]
+    if gaps:
+        text += f"; not compared at {'; '.join(gaps)}"
     return text

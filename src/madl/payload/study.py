@@ -33,8 +33,10 @@ if TYPE_CHECKING:
     from madl.payload.extremals import ExtremalComparison
     from madl.payload.multistart import MultiStart
 
-__all__ = ["PayloadStudy", "find_madl", "compare_searches", "check_switch", "feasible_seed", "study_of_starts", "TOUCH_NOTE"]
+__all__ = ["PayloadStudy", "find_madl", "compare_searches", "check_switch", "NO_CHEAPEST", "feasible_seed", "study_of_starts", "TOUCH_NOTE"]
 
+# the study's status with compare_extremals when neither extremal is the cheaper at every payload compared
+NO_CHEAPEST = "no_cheapest_extremal"
 TOUCH_NOTE = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without the bounds, "
               "is what must stay inside them")
 
@@ -79,8 +81,14 @@ class PayloadStudy:
             out["scan"] = [{"payload_kg": a.payload_kg, "max_torque_ratio": a.max_torque_ratio, "converged": a.converged}
                            for a in self.scan]
         if self.extremals is not None:
-            out["extremals"] = self.extremals.summary()
-            out["success"] = self.success
+            ex = self.extremals
+            out["extremals"] = ex.summary()
+            # the study's answer is the cheapest extremal's: without one, no MADL, and every solve is counted
+            out.update({"success": self.success, "payload_max_kg": ex.payload_max_kg, "solves": ex.solves,
+                        "time_s": ex.time_s})
+            if ex.cheapest is None:
+                out.update({"status": NO_CHEAPEST, "binding_actuator": None, "binding_time_s": None,
+                            "max_torque_ratio": None, "extremal": None})
         return jsonable(out)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 from madl.config.schema import LinkModel, RobotConfig
-from madl.errors import InputError
+from madl.errors import InputError, MadlError
 from madl.ocp.method import Method
 from madl.payload.result import Criterion, SearchMethod
 from madl.sweeps.jobs import Case, Job, PointTask, SweepSettings, run_job
@@ -194,7 +194,7 @@ def run_extremals(config: dict, link_model: LinkModel, side, engine, *, progress
     from madl.payload.study import check_switch, compare_searches
     from madl.payload.switch import SwitchError
 
-    check_switch(Criterion.TOUCH, Method(search.get("method", Method.INDIRECT)), side, True)
+    check_switch(Criterion.TOUCH, search.get("method", Method.INDIRECT), side, True)
     say = progress or (lambda text: None)
     started = time.perf_counter()
     jobs = {Side.START: ExtremalJob(config, link_model, None, dict(search)),
@@ -202,15 +202,22 @@ def run_extremals(config: dict, link_model: LinkModel, side, engine, *, progress
     spec = jobs[Side.START].spec()  # built here first: a bad config fails before any job is sent
     handles = {engine.submit(search_extremal, job): k for k, job in jobs.items()}
     found, why = {}, ""
+    name = {Side.START: "on the extremal the first solve lands on", Side.OTHER: "across the fold"}
     try:
         for h, value, exc in engine.results(list(handles)):
             k = handles[h]
             if exc is not None and not (k is Side.OTHER and isinstance(exc, SwitchError)):
-                raise exc
+                engine.cancel(list(handles))
+                if isinstance(exc, MadlError):
+                    raise exc
+                what = ("its worker died or the job was cancelled" if engine.lost(exc)
+                        else "it raised an error that is not madl's (a bug: please report it)")
+                text = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                raise MadlError(f"compare_extremals: the touch search {name[k]} did not finish on {engine.description}: "
+                                f"{what} ({text})") from exc
             found[k] = value
             why = str(exc) if exc is not None else why
-            say(f"touch: the search {'across the fold' if k is Side.OTHER else 'on the start extremal'} is done"
-                + ("" if value is None else f": {value.status.value}"))
+            say(f"touch: the search {name[k]} is done" + ("" if value is None else f": {value.status.value}"))
     except KeyboardInterrupt:
         engine.cancel(list(handles))
         raise
