@@ -212,6 +212,17 @@ def test_a_fill_that_fails_or_comes_from_no_neighbour_is_not_compared_and_refuse
     assert "not compared at 2 kg (other: continued from 2.5 kg, it was decided from no neighbour" in ex.message
 
 
+def test_a_search_whose_own_decisive_solve_is_off_its_extremal_is_not_filled_there_nor_claimed():
+    """The other's 2.0 kg verdict came from the default seed after failures: its extremal is not known there, so it
+    is neither solved there again (that would be a solve of the comparison standing for the search's) nor claimed."""
+    start = _result(1.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0, ratio=1.1))
+    other = _result(1.0, _attempt(1.0, 9.0), _attempt(2.0, 19.0, ratio=1.1, route=SeedRoute.DEFAULT_AFTER_FAILURES))
+    ex = compare_extremals(start, other, _never, same=lambda a, b: False)
+    assert ex.cheapest is None and not ex.success
+    row = next(r for r in ex.rows if r.payload_kg == 2.0)
+    assert row.other is None and "other: its search's solve here is off its extremal" in row.missing
+
+
 def test_attempts_continued_from_a_solve_from_no_neighbour_are_off_the_extremal():
     from madl.payload.extremals import on_extremal
 
@@ -231,7 +242,7 @@ def test_attempts_continued_from_a_solve_from_no_neighbour_are_off_the_extremal(
 
 def test_a_tie_refuses_the_claim_and_the_m_max_case_needs_only_its_madl():
     start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0))
-    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 20.0 * (1 + 1e-10)))
+    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 20.0 * (1 - 1e-10)))
     ex = compare_extremals(start, other, _never, same=lambda a, b: False)
     assert ex.rows[1].tie and ex.rows[1].cheaper is None and ex.cheapest is None
     assert "cost the same (to the solver's tolerance) at 2 kg" in ex.message
@@ -262,11 +273,21 @@ def test_first_solves_that_disagree_refuse_the_claim():
 
 
 def test_the_same_solution_on_both_sides_is_no_comparison():
-    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0))
-    other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 20.0))
-    ex = compare_extremals(start, other, _never, same=lambda a, b: a.cost == b.cost)
-    assert [row.same for row in ex.rows] == [False, True] and ex.cheapest is Side.OTHER
-    assert "at 2 kg the two searches found the same solution" in ex.message
+    def searches(met):
+        start = _result(2.0, _attempt(1.0, 10.0), _attempt(met, 15.0), _attempt(2.0 if met != 2.0 else 1.8, 20.0),
+                        _attempt(2.5, 26.0, ratio=1.1))
+        start = dataclasses.replace(start, payload_max_kg=2.0)
+        other = _result(2.0, _attempt(1.0, 9.0), _attempt(met, 15.0), _attempt(2.0 if met != 2.0 else 1.8, 19.0),
+                        _attempt(2.5, 25.0, ratio=1.1))
+        return start, other
+
+    # met at 1.5 kg, a payload that decides nothing: the claim stands on the others
+    ex = compare_extremals(*searches(1.5), _never, same=lambda a, b: a.cost == b.cost)
+    assert [row.same for row in ex.rows] == [False, True, False, False] and ex.cheapest is Side.OTHER
+    assert "at 1.5 kg the two searches found the same solution" in ex.message
+    # met at 2.0 kg, where the other's MADL is decided: the start's extremal was not found there, so no claim
+    ex = compare_extremals(*searches(2.0), _never, same=lambda a, b: a.cost == b.cost)
+    assert ex.cheapest is None and "it was not compared at 2 kg" in ex.message
 
 
 def test_no_other_extremal_is_said_and_is_not_a_success():
@@ -353,14 +374,24 @@ def test_the_cli_without_a_cheapest_extremal_reports_no_madl_and_exits_1(tmp_pat
     import madl.cli.app as cli
     from madl.payload.study import PayloadStudy
 
-    start = _result(2.0, _attempt(1.0, 10.0), _attempt(2.0, 20.0), _attempt(2.5, 26.0, ratio=1.1))
+    import madl.io.folders as folders
+
+    at_madl = dataclasses.replace(_attempt(2.0, 20.0), binding_actuator="tau_1", binding_time_s=0.5)
+    start = _result(2.0, _attempt(1.0, 10.0), at_madl, _attempt(2.5, 26.0, ratio=1.1))
+    # the start's search has a trajectory at its MADL: it is not the study's answer, and must not be written
+    start = dataclasses.replace(start, trajectory=types.SimpleNamespace(basis_payload_kg=2.0, solver_stats={}))
     other = _result(2.0, _attempt(1.0, 9.0), _attempt(2.0, 21.0), _attempt(2.5, 25.0, ratio=1.1))
     ex = compare_extremals(start, other, _never, same=lambda a, b: False)
 
     def fake(cfg, link_model, avoid, side, workers, scheduler, search):
         return PayloadStudy(_spec(False), dataclasses.replace(start, message=ex.message), extremals=ex)
 
+    def written(*args, **kwargs):
+        raise AssertionError("the start's trajectory was written as the answer's")
+
     monkeypatch.setattr(cli, "payload_extremals", fake)
+    monkeypatch.setattr(folders, "save_trajectory", written)
+    monkeypatch.setattr(folders, "trajectory_figure_files", written)
     cfg = tmp_path / "arm.json"
     cfg.write_text(json.dumps(link_dict(**ARM)), encoding="utf-8")
     out = tmp_path / "out"
@@ -370,6 +401,8 @@ def test_the_cli_without_a_cheapest_extremal_reports_no_madl_and_exits_1(tmp_pat
     data = json.loads(res.stdout)
     assert data["payload_max_kg"] is None and data["status"] == "no_cheapest_extremal" and not data["success"]
     assert data["binding_actuator"] is None and data["extremals"]["cheapest"] is None
+    assert data["basis_payload_kg"] is None and data["attempts"] == []
+    assert data["extremals"]["start"]["payload_max_kg"] == 2.0  # the start's, kept where it belongs
     assert not (out / "trajectory.csv").exists() and (out / "extremal_other_attempts.csv").is_file()
     assert "neither is the cheaper everywhere" in res.output
 

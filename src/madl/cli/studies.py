@@ -48,12 +48,13 @@ def extremals_table(comparison) -> Table:
 
     verdict = {Side.START: "the start's", Side.OTHER: "the other"}
     found = "neither everywhere" if comparison.cheapest is None else verdict[comparison.cheapest]
-    table = Table("payload [kg]", "start's extremal: J (ratio)", "across the fold: J (ratio)", "cheaper",
+    table = Table("payload [kg]", "start's extremal: J (ratio)", "across the fold: J (ratio)", "cheaper", "not compared",
                   title=f"two extremals compared: the cheaper at every payload: {found} ({comparison.solves} solves, "
                         f"{comparison.time_s:.1f} s in all)")
     for row in comparison.rows:
-        cheaper = "same solution" if row.same else ("—" if row.cheaper is None else verdict[row.cheaper])
-        table.add_row(f"{row.payload_kg:.5g}", cell(row.start), cell(row.other), cheaper)
+        cheaper = ("same solution" if row.same else "tie" if row.tie
+                   else "—" if row.cheaper is None else verdict[row.cheaper])
+        table.add_row(f"{row.payload_kg:.5g}", cell(row.start), cell(row.other), cheaper, Text(row.missing or ""))
     return table
 
 

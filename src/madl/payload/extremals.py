@@ -85,10 +85,12 @@ class ExtremalComparison:
         The search on the extremal the first solve lands on, and the one started across a fold (None when the
         switch reached no other extremal; ``message`` says why).
     rows
-        The payloads where either extremal was solved on its own branch, increasing.
+        The payloads where either extremal was solved on its own branch, or where one was wanted and not solved
+        (``missing`` says why), increasing.
     cheapest
-        The side that costs less at every row where both were solved, or None (the order changes, or no payload has
-        both).
+        The side that costs less at every row where both were solved, and was compared at its own decisive payloads;
+        or None (the order changes, a tie, a decisive payload not compared, no payload with both, or the two
+        searches' first solves disagree: ``message`` says which).
     message
         What was compared and what it means, in words.
     solves
@@ -202,45 +204,55 @@ def compare_extremals(start: PayloadResult, other: PayloadResult | None,
             f"no other extremal to compare: {why_no_other}; the MADL of the extremal the search started on: "
             f"{_verdict(start)}"), solves=start.solves)
     found = {Side.START: on_extremal(start), Side.OTHER: on_extremal(other)}
-    filled: dict[Side, list[Attempt]] = {Side.START: [], Side.OTHER: []}
-    missing: dict[tuple[Side, float], str] = {}
-    solves = start.solves + other.solves
-    for side, res in ((Side.START, start), (Side.OTHER, other)):
-        twin = Side.OTHER if side is Side.START else Side.START
+    searches = {Side.START: start, Side.OTHER: other}
+    # first: where a search's own verdict is not on its extremal (nothing there to compare the other with)
+    missing: list[tuple[Side, float, str]] = []
+    for side, res in searches.items():
         for m in decisive_payloads(res):
             if _at(found[side], m) is None:
                 own = _at(res.attempts, m)
-                missing[side, m] = ("its search's solve here did not converge" if own is None or not own.converged
-                                    else f"its search's solve here is off its extremal (route {own.route.value}, or "
-                                         f"continued from such a solve)")
-            if _at(found[twin], m) is not None or _at(filled[twin], m) is not None or (twin, m) in missing:
+                missing.append((side, m, "its search's solve here did not converge" if own is None or not own.converged
+                                else f"its search's solve here is off its extremal (route {own.route.value}, or "
+                                     f"continued from such a solve)"))
+    # then: each extremal at the other's decisive payloads that are on that one's extremal
+    filled: dict[Side, list[Attempt]] = {Side.START: [], Side.OTHER: []}
+    solves = start.solves + other.solves
+    for side, res in searches.items():
+        twin = Side.OTHER if side is Side.START else Side.START
+        for m in decisive_payloads(res):
+            if (_at(found[side], m) is None or _at(found[twin], m) is not None or _at(filled[twin], m) is not None
+                    or _gap(missing, twin, m)):
                 continue
             if not found[twin]:
-                missing[twin, m] = "its search has no converged solve on its extremal to continue from"
+                missing.append((twin, m, "its search has no converged solve on its extremal to continue from"))
                 continue
             near = min(found[twin], key=lambda a: abs(a.payload_kg - m))
             attempt = solve_on(twin, m, near)
             solves += attempt.n_solves
             if not attempt.converged:
-                missing[twin, m] = (f"continued from {near.payload_kg:.4g} kg, its solve did not converge "
-                                    f"({attempt.status.value})")
+                missing.append((twin, m, f"continued from {near.payload_kg:.4g} kg, its solve did not converge "
+                                         f"({attempt.status.value})"))
             elif attempt.route.from_no_neighbour:
-                missing[twin, m] = (f"continued from {near.payload_kg:.4g} kg, it was decided from no neighbour "
-                                    f"(route {attempt.route.value}): maybe another extremal")
+                missing.append((twin, m, f"continued from {near.payload_kg:.4g} kg, it was decided from no "
+                                         f"neighbour (route {attempt.route.value}): maybe another extremal"))
             else:
                 filled[twin].append(attempt)
     rows = []
     pool = {side: found[side] + filled[side] for side in Side}
-    payloads = sorted({a.payload_kg for side in Side for a in pool[side]} | {m for _, m in missing})
+    payloads = sorted({a.payload_kg for side in Side for a in pool[side]} | {m for _, m, _ in missing})
     for m in _distinct(payloads):
         a, b = _at(pool[Side.START], m), _at(pool[Side.OTHER], m)
         one = a is not None and b is not None and a.trajectory is not None and b.trajectory is not None \
             and same(a.trajectory, b.trajectory)
-        why = "; ".join(f"{side.value}: {text}" for (side, p), text in missing.items() if _same_payload(p, m))
+        why = "; ".join(f"{side.value}: {text}" for side, p, text in missing if _same_payload(p, m))
         rows.append(ComparedPayload(m, a, b, one, why))
-    cheapest, refused = _cheapest(start, other, rows)
+    cheapest, refused = _cheapest(start, other, rows, found)
     return ExtremalComparison(start, other, tuple(rows), cheapest,
                               _message(start, other, rows, cheapest, refused), solves=solves)
+
+
+def _gap(missing, side: Side, m: float) -> bool:
+    return any(s is side and _same_payload(p, m) for s, p, _ in missing)
 
 
 def _distinct(payloads: list[float]) -> list[float]:
@@ -251,8 +263,9 @@ def _distinct(payloads: list[float]) -> list[float]:
     return out
 
 
-def _cheapest(start, other, rows) -> tuple[Side | None, str]:
-    """The side cheaper at every compared row, checked at its own decisive payloads; else None and why not."""
+def _cheapest(start, other, rows, found) -> tuple[Side | None, str]:
+    """The side cheaper at every compared row, checked at its own decisive payloads (its own search's solve there,
+    on its extremal, against the other extremal's); else None and why not."""
     order = {row.cheaper for row in rows if row.cheaper is not None}
     if len(order) != 1:
         return None, ""
@@ -269,10 +282,12 @@ def _cheapest(start, other, rows) -> tuple[Side | None, str]:
                       f"so they did not start from one extremal")
     chosen = start if side is Side.START else other
     unchecked = [m for m in decisive_payloads(chosen)
-                 if not any(_same_payload(row.payload_kg, m) and (row.cheaper is side or row.same) for row in rows)]
+                 if _at(found[side], m) is None
+                 or not any(_same_payload(row.payload_kg, m) and row.cheaper is side for row in rows)]
     if unchecked:
         return None, (f"it was not compared at {', '.join(f'{m:.4g}' for m in unchecked)} kg, which decide"
-                      f"{'s' if len(unchecked) == 1 else ''} its own MADL (the rows say why)")
+                      f"{'s' if len(unchecked) == 1 else ''} its own MADL (the rows say why; where the two are one "
+                      f"solution, the other extremal was not found there)")
     return side, ""
 
 
@@ -289,8 +304,12 @@ def _message(start, other, rows, cheapest, refused) -> str:
             f"{_verdict(other)}")
     order = {row.cheaper for row in both}
     name = {Side.START: "the start's extremal", Side.OTHER: "the extremal across the fold"}
-    if not both:
+    solved = [row for row in rows if row.start is not None and row.other is not None]
+    if not solved:
         text += "; no payload where both were solved on their own extremals, so the cheapest is not known"
+    elif not both:
+        text += ("; at every payload where both were solved they cost the same or are one solution, so the cheapest "
+                 "is not known")
     elif len(order) > 1:
         by = {side: [f"{row.payload_kg:.4g}" for row in both if row.cheaper is side] for side in Side}
         text += (f"; neither is the cheaper everywhere: the start's extremal at {', '.join(by[Side.START])} kg, the "

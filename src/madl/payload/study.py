@@ -37,6 +37,8 @@ __all__ = ["PayloadStudy", "find_madl", "compare_searches", "check_switch", "NO_
 
 # the study's status with compare_extremals when neither extremal is the cheaper at every payload compared
 NO_CHEAPEST = "no_cheapest_extremal"
+# the summary's keys that describe the problem and the search asked for, not one search's outcome
+_ABOUT_THE_PROBLEM = ("criterion", "search", "accuracy_kg", "config", "link_model", "cost_preset", "avoidance", "note")
 TOUCH_NOTE = ("touch depends on the cost weights: the optimal trajectory of this cost, solved without the bounds, "
               "is what must stay inside them")
 
@@ -86,9 +88,12 @@ class PayloadStudy:
             # the study's answer is the cheapest extremal's: without one, no MADL, and every solve is counted
             out.update({"success": self.success, "payload_max_kg": ex.payload_max_kg, "solves": ex.solves,
                         "time_s": ex.time_s})
-            if ex.cheapest is None:
-                out.update({"status": NO_CHEAPEST, "binding_actuator": None, "binding_time_s": None,
-                            "max_torque_ratio": None, "extremal": None})
+            if ex.cheapest is None:  # nothing at the top is the start's search's: it is under extremals.start
+                for key in out:
+                    if key not in _ABOUT_THE_PROBLEM:
+                        out[key] = [] if isinstance(out[key], list) else None
+                out.update({"status": NO_CHEAPEST, "success": False, "message": res.message, "solves": ex.solves,
+                            "time_s": ex.time_s, "extremals": ex.summary()})
         return jsonable(out)
 
 

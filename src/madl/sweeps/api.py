@@ -221,6 +221,17 @@ def run_extremals(config: dict, link_model: LinkModel, side, engine, *, progress
     except KeyboardInterrupt:
         engine.cancel(list(handles))
         raise
+    except MadlError:
+        raise
+    except Exception as exc:  # the engine itself failed (a lost connection to the scheduler)
+        engine.cancel(list(handles))
+        text = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        raise MadlError(f"compare_extremals: the touch searches did not finish on {engine.description}: the engine "
+                        f"failed ({text})") from exc
+    for k in Side:
+        if k not in found:  # a job the engine dropped (cancelled, e.g. by a scheduler's restart)
+            raise MadlError(f"compare_extremals: the touch search {name[k]} did not finish on {engine.description}: "
+                            f"its job was cancelled")
     seeded = {} if search.get("seed") is None else {"seed": search["seed"]}
     options = options_for(Method.INDIRECT, compile=search.get("compile", True), intervals=search.get("intervals"),
                           **seeded)
