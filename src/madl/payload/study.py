@@ -84,16 +84,12 @@ class PayloadStudy:
                            for a in self.scan]
         if self.extremals is not None:
             ex = self.extremals
-            out["extremals"] = ex.summary()
-            # the study's answer is the cheapest extremal's: without one, no MADL, and every solve is counted
-            out.update({"success": self.success, "payload_max_kg": ex.payload_max_kg, "solves": ex.solves,
-                        "time_s": ex.time_s})
             if ex.cheapest is None:  # nothing at the top is the start's search's: it is under extremals.start
-                for key in out:
-                    if key not in _ABOUT_THE_PROBLEM:
-                        out[key] = [] if isinstance(out[key], list) else None
-                out.update({"status": NO_CHEAPEST, "success": False, "message": res.message, "solves": ex.solves,
-                            "time_s": ex.time_s, "extremals": ex.summary()})
+                out = {k: v if k in _ABOUT_THE_PROBLEM else [] if isinstance(v, list) else None for k, v in out.items()}
+                out.update({"status": NO_CHEAPEST, "message": res.message})
+            # the study's answer is the cheapest extremal's: without one, no MADL; every solve is counted
+            out.update({"extremals": ex.summary(), "success": self.success, "payload_max_kg": ex.payload_max_kg,
+                        "solves": ex.solves, "time_s": ex.time_s})
         return jsonable(out)
 
 
@@ -309,13 +305,6 @@ def find_madl(
         return PayloadStudy(spec, result, seed=seed, seed_note=note)
     solve_options = options_for(method, compile=compile, intervals=intervals, **seeded)
 
-    def touch_search():
-        if damping_homotopy is not None:
-            from madl.payload.damping import damped_touch_evaluator
-
-            return damped_touch_evaluator(spec, solve_options, added_kelvin_voigt=damping_homotopy, **limits)
-        return touch_evaluator(spec, solve_options, **limits)
-
     jump = default_max_jump(spec.model) if max_jump is None else max_jump
 
     def run(evaluate):
@@ -327,7 +316,12 @@ def find_madl(
 
     if compare_extremals:
         return _compared(spec, solve_options, switch_at_fold, limits, run, say)
-    evaluate = touch_search()
+    if damping_homotopy is not None:
+        from madl.payload.damping import damped_touch_evaluator
+
+        evaluate = damped_touch_evaluator(spec, solve_options, added_kelvin_voigt=damping_homotopy, **limits)
+    else:
+        evaluate = touch_evaluator(spec, solve_options, **limits)
     if switch_at_fold is not None:
         from madl.payload.switch import switched_evaluator
 
