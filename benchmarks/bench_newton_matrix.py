@@ -48,7 +48,7 @@ def assembly_seconds(nodes: int, n: int, n_a: int, chunk: int, repeats: int = 3)
         best, lu_s, band = np.inf, np.nan, None
         for _ in range(repeats):
             started = time.perf_counter()
-            lu = nm.BandLU(jac_t, t, y, y[:, :-1], Ja, Jb)
+            lu = nm.BandLU(jac_t, t, y, y[:, :-1], Ja, Jb, split=False)  # the one-piece band, compared to the bit
             spent = time.perf_counter() - started - lu.factor_s
             if spent < best:
                 best, lu_s, band = spent, lu.factor_s, lu.lub

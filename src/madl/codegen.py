@@ -118,16 +118,19 @@ def tell_uncompiled() -> None:
         _tell(f"{reason}: running CasADi functions uncompiled (slower)")
 
 
-def compile_source(name: str, source: bytes) -> Path | None:
+def compile_source(name: str, source: bytes, optimisation: tuple[str, ...] | None = None) -> Path | None:
     """Compile C ``source`` into a cached shared library; None when no compiler exists.
 
+    ``optimisation``: the flags of a small hand-written source (its compile is not announced, and it takes a
+    fraction of a second); None: :func:`optimisation_flags`, the model functions'.
     The cache key is a hash of the source, the flags and CasADi's version.
     """
     cc = compiler_available()
     if cc is None:
         tell_uncompiled()
         return None
-    optimisation = optimisation_flags()
+    announce = optimisation is None
+    optimisation = optimisation_flags() if optimisation is None else optimisation
     flags = (*optimisation, *BUILD)
     key = hashlib.sha256(source + " ".join(flags).encode() + ca.__version__.encode()).hexdigest()[:20]
     target = cache_dir() / f"{name}_{key}.so"
@@ -135,7 +138,7 @@ def compile_source(name: str, source: bytes) -> Path | None:
         compile_stats.cache_hits += 1
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    if not compile_stats.told_compiling:
+    if announce and not compile_stats.told_compiling:
         compile_stats.told_compiling = True
         _tell(f"compiling model functions with {Path(cc).name} {' '.join(optimisation)} (once; cached in {target.parent})")
     start = time.perf_counter()

@@ -183,6 +183,84 @@ def test_band_lu_solves_the_newton_system(m):
     np.testing.assert_allclose(J.T @ xt, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
 
 
+def _newton_blocks(rng, n, n_a, m):
+    """Jacobians, mesh, iterate and boundary Jacobians of a made-up Hermite–Simpson Newton system."""
+    A = rng.normal(size=(n, n))
+
+    def jac_t(y):
+        J = np.broadcast_to(A, (y.shape[1], n, n)) + 0.1 * y.T[:, :, None]
+        return np.ascontiguousarray(J.transpose(0, 2, 1))
+
+    t = np.sort(np.concatenate([[0.0, 2.0], rng.uniform(0, 2, m - 2)]))
+    y = rng.normal(size=(n, m))
+    ym = rng.normal(size=(n, m - 1))
+    Ja, Jb = rng.normal(size=(n_a, n)), rng.normal(size=(n - n_a, n))
+    return jac_t, t, y, ym, Ja, Jb
+
+
+@pytest.mark.parametrize("n, m", [(4, 12), (4, 1501), (6, 400)])
+def test_the_split_band_lu_solves_the_newton_system(n, m):
+    """The band LU in two halves, factorised at once on two threads and joined through their tails
+    (madl.ocp.indirect.band), solves J·x = b and Jᵀ·x = b for the independently assembled CSC matrix J, and its
+    blocks are written straight into the two halves (the second one reversed): checked by J·x − b, at sizes where
+    the split falls on odd and even node counts and just above the smallest the tails allow."""
+    from madl.ocp.indirect import band
+    from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
+
+    if not band.available():
+        pytest.skip("no C compiler: the split's sweeps do not compile")
+    rng = np.random.default_rng(7)
+    n_a = n // 2  # the split needs kl == ku: as many conditions at 0 as at tf, as for the TPBVP of a fixed start
+    jac_t, t, y, ym, Ja, Jb = _newton_blocks(rng, n, n_a, m)
+    J = newton_matrix(jac_t, t, y, ym, Ja, Jb, np.zeros((n - n_a, 0)))
+    lu = BandLU(jac_t, t, y, ym, Ja, Jb, split=True)
+    assert lu._split is not None and not lu.split_singular
+    for _ in range(2):  # a second right-hand side: the solve leaves the factors as they were
+        b = rng.normal(size=n * m)
+        x = lu.solve(b)
+        np.testing.assert_allclose(J @ x, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
+        xt = lu.solve(b, trans="T")
+        np.testing.assert_allclose(J.T @ xt, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
+
+
+def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factorised_whole(monkeypatch):
+    """A1 = A[:K, :K] can be singular where A is not. SplitBandLU says so (dgbtrf's info) for a band whose column
+    K − 1 has entries only below row K; BandLU then factorises the matrix in one piece and still solves it."""
+    from madl.ocp.indirect import band
+    from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
+
+    if not band.available():
+        pytest.skip("no C compiler: the split's sweeps do not compile")
+    rng = np.random.default_rng(3)
+    N, kl, K = 60, 4, 30
+    ab = np.zeros((3 * kl + 1, N), order="F")
+    for j in range(N):
+        for i in range(max(0, j - kl), min(N, j + kl + 1)):
+            ab[2 * kl + i - j, j] = rng.normal() + (5.0 if i == j else 0.0)
+    for i in range(K - 1 - kl, K):
+        ab[2 * kl + i - (K - 1), K - 1] = 0.0  # column K − 1 of A1 is zero: A1 singular, A (via C) not
+    dense = np.zeros((N, N))
+    for j in range(N):
+        for i in range(max(0, j - kl), min(N, j + kl + 1)):
+            dense[i, j] = ab[2 * kl + i - j, j]
+    assert np.linalg.matrix_rank(dense) == N and np.linalg.matrix_rank(dense[:K, :K]) < K
+    lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
+    assert lu.info[0] > 0 and lu.info[1] == 0
+
+    class Singular:
+        def __init__(self, *args):
+            self.info = (1, 0)
+
+    monkeypatch.setattr(band, "SplitBandLU", Singular)
+    n, n_a, m = 4, 2, 200
+    jac_t, t, y, ym, Ja, Jb = _newton_blocks(rng, n, n_a, m)
+    J = newton_matrix(jac_t, t, y, ym, Ja, Jb, np.zeros((n - n_a, 0)))
+    whole = BandLU(jac_t, t, y, ym, Ja, Jb, split=True)
+    assert whole.split_singular and whole._split is None
+    b = rng.normal(size=n * m)
+    np.testing.assert_allclose(J @ whole.solve(b), b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
+
+
 def test_a_solve_frees_each_band_lu_before_it_builds_the_next(monkeypatch):
     """At most one band LU is alive while a solve builds the next: the old factorisation of Newton's matrix is freed
     first (a band LU is 0.47 GB at two modes per link and 1.5 GB at three, and two of them had been the solve's peak

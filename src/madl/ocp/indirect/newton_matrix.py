@@ -13,6 +13,8 @@ import time
 import numpy as np
 from scipy.sparse import csc_matrix
 
+from madl.ocp.indirect import band
+
 __all__ = ["newton_matrix", "BandLU", "newton_matrix_seconds"]
 
 
@@ -160,29 +162,111 @@ class BandLU:
     three-mode matrix, whose band takes 1.4 GB.
     """
 
-    def __init__(self, jac_t, t, y, ym, Ja, Jb, midpoints: bool = True):
+    def __init__(self, jac_t, t, y, ym, Ja, Jb, midpoints: bool = True, split: bool | None = None):
+        n, m = y.shape
+        n_a = Ja.shape[0]
+        kl, ku = n_a + n - 1, 2 * n - 1 - n_a
+        self.kl, self.ku, self.shape = kl, ku, (n * m, n * m)
+        self.lub = self.piv = None
+        self._split = None
+        self.split_singular = False  # a half of the split was singular, and the matrix was factorised in one piece
+        if split is None:
+            split = kl == ku and n * m >= band.SPLIT_MIN_UNKNOWNS and band.available()
+        if split:
+            ab1, ab2, B, C = self._assemble_split(jac_t, t, y, ym, Ja, Jb, midpoints)
+            started = time.perf_counter()
+            lu = band.SplitBandLU(ab1, ab2, B, C, kl, ku)
+            self.factor_s = time.perf_counter() - started
+            if lu.info == (0, 0):
+                self._split = lu
+                return
+            del ab1, ab2, lu
+            self.split_singular = True
+        self._one_piece(jac_t, t, y, ym, Ja, Jb, midpoints)
+
+    @staticmethod
+    def _view(flat, offset: int, count: int, n: int, rows: int, L: int, sign: int = 1, cols: int | None = None):
+        """(count, cols, rows) view of the band's flat storage: [k, j, i] = the entry (row i, column j) of block k.
+
+        Blocks of consecutive nodes lie n·L apart and a block's columns L − 1 apart (one column on, one row up);
+        ``sign`` = −1 walks the reversed band of :class:`madl.ocp.indirect.band.SplitBandLU`'s second half.
+        """
         from numpy.lib.stride_tricks import as_strided
+
+        item = flat.itemsize
+        return as_strided(flat[offset:], shape=(count, n if cols is None else cols, rows),
+                          strides=(sign * n * L * item, sign * (L - 1) * item, sign * item), writeable=True)
+
+    def _assemble_split(self, jac_t, t, y, ym, Ja, Jb, midpoints):
+        """The blocks written straight into the two halves of :class:`~madl.ocp.indirect.band.SplitBandLU`.
+
+        The split is at K = n_a + s·n, s = m // 2: A1 holds the rows bc_a, c_0 … c_{s−1} and the columns
+        y_0 … y_{s−1} and y_s's first n_a; A2, the rest, is stored reversed (row and column N − 1 − i of A at
+        i). Only two blocks straddle it: D1[s−1] (A1's columns, then B's) and D0[s] (C's, then A2's).
+        """
+        n, m = y.shape
+        n_a, n_b = Ja.shape[0], Jb.shape[0]
+        kl, ku = self.kl, self.ku
+        L, N = 2 * kl + ku + 1, n * m
+        s = m // 2
+        K = n_a + s * n
+        ab1 = np.zeros((L, K), order="F")
+        ab2 = np.zeros((L, N - K), order="F")
+        B, C = np.zeros((ku, ku)), np.zeros((kl, kl))
+        f1, f2 = ab1.ravel(order="F"), ab2.ravel(order="F")  # views (Fortran-contiguous)
+        base = kl + ku
+        view = self._view
+        # A1 as in the one-piece band (its columns are A's first K)
+        view(f1, base, 1, n, n_a, L)[0] = Ja.T
+        d0_1 = view(f1, base + n_a, s, n, n, L)  # D0[k], k < s
+        d1_1 = view(f1, base + n_a - n + n * L, s - 1, n, n, L)  # D1[k], k < s − 1
+        d1_1p = view(f1, base + n_a - n + n * L + (s - 1) * n * L, 1, n, n, L, cols=n_a)[0]  # D1[s−1], y_s[:n_a]
+        # A2 reversed: A's entry (r, c) at column N − 1 − c, row base + c − r
+        end = (N - 1) * L + base - n_a
+        d0_2 = view(f2, end - (s + 1) * n * L, m - 2 - s, n, n, L, sign=-1)  # D0[k], k > s
+        d0_2p = view(f2, end - s * n * L - n_a * (L - 1), 1, n, n, L, sign=-1, cols=n - n_a)[0]  # D0[s], y_s[n_a:]
+        d1_2 = view(f2, (N - 1 - n) * L + base + n - n_a - s * n * L, m - 1 - s, n, n, L, sign=-1)  # D1[k], k >= s
+        view(f2, (n - 1) * L + base - n_a, 1, n, n_b, L, sign=-1)[0] = Jb.T
+
+        def write(a, b, D0, D1):
+            hi = min(b, s)
+            if a < hi:
+                d0_1[a:hi] = D0[: hi - a]
+            if a <= s < b:
+                C[:n, kl - n_a :] = D0[s - a][:n_a].T  # C[i, kl − n_a + j]: row c_s[i], column y_s[j]
+                d0_2p[...] = D0[s - a][n_a:]
+            lo = max(a, s + 1)
+            if lo < b:
+                d0_2[lo - s - 1 : b - s - 1] = D0[lo - a :]
+            hi = min(b, s - 1)
+            if a < hi:
+                d1_1[a:hi] = D1[: hi - a]
+            if a <= s - 1 < b:
+                d1_1p[...] = D1[s - 1 - a][:n_a]
+                B[ku - n :, : n - n_a] = D1[s - 1 - a][n_a:].T  # B[ku − n + i, j − n_a]: row c_{s−1}[i], y_s[j]
+            lo = max(a, s)
+            if lo < b:
+                d1_2[lo - s : b - s] = D1[lo - a :]
+
+        _blocks(jac_t, t, y, ym, write, midpoints)
+        return ab1, ab2, B, C
+
+    def _one_piece(self, jac_t, t, y, ym, Ja, Jb, midpoints):
         from scipy.linalg import lapack
 
         n, m = y.shape
         n_a, n_b = Ja.shape[0], Jb.shape[0]
-        kl, ku = n_a + n - 1, 2 * n - 1 - n_a
+        kl, ku = self.kl, self.ku
         L = 2 * kl + ku + 1
         N = n * m
         ab = np.zeros((L, N), order="F")
         flat = ab.ravel(order="F")  # a view (Fortran-contiguous)
-        item = flat.itemsize
-
-        def view(offset, count, rows):
-            """(count, n, rows) view: [k, j, i] = A's entry (row i of the block, column j) of block k."""
-            return as_strided(flat[offset:], shape=(count, n, rows), strides=(n * L * item, (L - 1) * item, item),
-                              writeable=True)
-
+        view = self._view
         base = kl + ku
-        view(base, 1, n_a)[0] = Ja.T
-        view(base + n_a + (m - 1) * n * L, 1, n_b)[0] = Jb.T
-        d0 = view(base + n_a, m - 1, n)
-        d1 = view(base + n_a - n + n * L, m - 1, n)
+        view(flat, base, 1, n, n_a, L)[0] = Ja.T
+        view(flat, base + n_a + (m - 1) * n * L, 1, n, n_b, L)[0] = Jb.T
+        d0 = view(flat, base + n_a, m - 1, n, n, L)
+        d1 = view(flat, base + n_a - n + n * L, m - 1, n, n, L)
 
         def write(a, b, D0, D1):
             d0[a:b] = D0
@@ -196,10 +280,11 @@ class BandLU:
             raise RuntimeError(f"singular Newton matrix (dgbtrf: U[{info - 1}, {info - 1}] = 0)")
         if info < 0:
             raise RuntimeError(f"dgbtrf: argument {-info} had an illegal value")
-        self.kl, self.ku, self.shape = kl, ku, (N, N)
         self._dgbtrs = lapack.dgbtrs
 
     def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+        if self._split is not None:
+            return self._split.solve(rhs, trans)
         x, info = self._dgbtrs(self.lub, self.kl, self.ku, rhs, self.piv, trans={"N": 0, "T": 1}[trans])
         if info != 0:
             raise RuntimeError(f"dgbtrs: argument {-info} had an illegal value")

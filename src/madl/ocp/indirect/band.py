@@ -1,0 +1,355 @@
+"""A banded LU in two halves, factorised and solved on two cores at once (the collocation Newton matrix's).
+
+LAPACK's band LU (dgbtrf) and its solve (dgbtrs) run on one core: on paper case 1 with two modes per
+link they take 0.54-0.65 s and 0.11-0.13 s and, with the chord steps' solves, were about three quarters of a
+payload search's wall time (py-spy, ``bench_speed.py --only touch-2-kv``, 2026-12-24). Here the band
+matrix A (N × N, kl sub- and ku super-diagonals) is split at K into
+
+    A = [A1  B]    A1 = A[:K, :K],  B = A[:K, K:]  (nonzero in its last ku rows and first ku columns),
+        [C  A2]    A2 = A[K:, K:],  C = A[K:, :K]  (nonzero in its first kl rows and last kl columns).
+
+A1 is factorised top-down (dgbtrf), and A2 *bottom-up*, as the dgbtrf of its reversal A2f = J·A2·J
+(rows and columns in reverse order: a band of ku sub- and kl super-diagonals), both at once on two
+threads (ctypes releases the GIL). The two halves meet in their tails, the last kl unknowns of x1 (a)
+and the first ku of x2 (b):
+
+    a = (A1⁻¹ f1)[-kl:] − P·B_blk·b,    P = (A1⁻¹)[-kl:, -ku:],
+    b = (A2⁻¹ f2)[:ku] − Q·C_blk·a,     Q = (A2⁻¹)[:ku, :kl],
+
+a (kl + ku)-sized system. P and Q are corners of the inverses, which the factors give cheaply: L⁻¹P of
+a vector that vanishes above its last ku entries vanishes above its last kl + ku (the earlier steps of
+the forward sweep swap and update zeros only), and the tail of U⁻¹z needs only U's tail block. So a
+solve is, on each half and at once, a forward sweep, the tails' small system, a correction of the
+forward sweep's result in its tail, and a back sweep. The sweeps are a few lines of C
+(:data:`_SWEEPS`, compiled once and cached like the model's functions); the factorisations are LAPACK's.
+
+The answer is the one-piece LU's to rounding (tests/ocp/test_collocation.py checks both against the
+assembled matrix). A1 and A2 are principal blocks of A: either may be singular where A is not; then
+``info`` (dgbtrf's) says so and :class:`~madl.ocp.indirect.newton_matrix.BandLU` factorises A in one
+piece instead. Transposed solves (the σ_min estimate of
+:func:`madl.ocp.indirect.branch.smallest_singular_value`) use the same corners, with two dgbtrs half
+solves on each side.
+
+Measured (``python benchmarks/bench_band_lu.py``, in turn in one process): see docs/optimal-control.md, *Speed*.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+from scipy.linalg import lu_factor, lu_solve, solve_triangular
+
+__all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS"]
+
+# the split from this many unknowns: every flexible mesh of case 1 (78,690 unknowns at one mode per link, where
+# it factorises in 0.044 s against 0.083 s); the rigid meshes (a few thousand) stay in one piece
+SPLIT_MIN_UNKNOWNS = 20_000
+
+_SWEEPS = rb"""
+#include <stddef.h>
+
+/* The two sweeps of LAPACK's dgbtrs (no transpose, one right-hand side) on dgbtrf's output: ab is the
+   (2kl+ku+1) x n band in column-major order with leading dimension ldab, ipiv its 1-based pivots. */
+
+/* b <- L^-1 P b: the steps j0 <= j < min(j1, n-1) of the forward sweep (all of them: j0 = 0, j1 = n). */
+void madl_band_forward(long n, long kl, long ku, const double *ab, long ldab, const int *ipiv,
+                       double *b, long j0, long j1) {
+    long kd = kl + ku;
+    if (j1 > n - 1) j1 = n - 1;
+    for (long j = j0; j < j1; j++) {
+        long l = ipiv[j] - 1;
+        if (l != j) { double t = b[l]; b[l] = b[j]; b[j] = t; }
+        double bj = b[j];
+        if (bj != 0.0) {
+            long km = kl < n - 1 - j ? kl : n - 1 - j;
+            const double *restrict col = ab + (size_t)j * ldab + kd + 1;
+            double *restrict out = b + j + 1;
+            for (long i = 0; i < km; i++) out[i] -= bj * col[i];
+        }
+    }
+}
+
+/* b <- U^-1 b, U upper triangular with k = kl + ku super-diagonals in rows 0..k of the band. */
+void madl_band_back(long n, long k, const double *ab, long ldab, double *b) {
+    for (long j = n - 1; j >= 0; j--) {
+        if (b[j] != 0.0) {
+            const double *col = ab + (size_t)j * ldab;
+            double bj = b[j] / col[k];
+            b[j] = bj;
+            long i0 = j - k > 0 ? j - k : 0;
+            const double *restrict u = col + k - j;  /* u[i] = U[i, j] */
+            double *restrict out = b;
+            for (long i = i0; i < j; i++) out[i] -= bj * u[i];
+        }
+    }
+}
+"""
+
+_LIB = None  # the compiled sweeps, or False when there is no compiler
+
+
+def _sweeps():
+    global _LIB
+    if _LIB is None:
+        from madl.codegen import compile_source
+
+        path = compile_source("band_sweeps", _SWEEPS, optimisation=("-O3",))
+        if path is None:
+            _LIB = False
+        else:
+            lib = ctypes.CDLL(str(path))
+            long, ptr = ctypes.c_long, ctypes.c_void_p
+            lib.madl_band_forward.argtypes = [long, long, long, ptr, long, ptr, ptr, long, long]
+            lib.madl_band_forward.restype = None
+            lib.madl_band_back.argtypes = [long, long, ptr, long, ptr]
+            lib.madl_band_back.restype = None
+            _LIB = lib
+    return _LIB
+
+
+def available() -> bool:
+    """Whether the split can be used here (the sweeps compile: a C compiler is there)."""
+    return bool(_sweeps())
+
+
+_LAPACK = {}
+
+
+def _lapack(name: str):
+    """SciPy's own LAPACK routine ``name`` as a ctypes function (which releases the GIL while it runs)."""
+    if name not in _LAPACK:
+        import scipy.linalg.cython_lapack as cl
+
+        capsule = cl.__pyx_capi__[name]
+        get_name = ctypes.pythonapi.PyCapsule_GetName
+        get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+        get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+        get_pointer.restype, get_pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+        address = get_pointer(capsule, get_name(capsule))
+        _LAPACK[name] = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * {"dgbtrf": 8, "dgbtrs": 11}[name]))(address)
+    return _LAPACK[name]
+
+
+def _int(value: int):
+    return ctypes.byref(ctypes.c_int(int(value)))
+
+
+def _dgbtrf(ab: np.ndarray, n: int, kl: int, ku: int, ipiv: np.ndarray) -> int:
+    """dgbtrf of the n × n band ``ab`` (in place); LAPACK's info."""
+    info = ctypes.c_int(0)
+    ldab = ab.shape[0]
+    _lapack("dgbtrf")(_int(n), _int(n), _int(kl), _int(ku), ctypes.c_void_p(ab.ctypes.data), _int(ldab),
+                      ctypes.c_void_p(ipiv.ctypes.data), ctypes.byref(info))
+    return info.value
+
+
+def _dgbtrs_t(ab, kl, ku, ipiv, b) -> None:
+    """b <- (LU)⁻ᵀ b in place, with dgbtrf's factors in the band ``ab``."""
+    info = ctypes.c_int(0)
+    ldab, n = ab.shape
+    _lapack("dgbtrs")(ctypes.c_char_p(b"T"), _int(n), _int(kl), _int(ku), _int(1), ctypes.c_void_p(ab.ctypes.data),
+                      _int(ldab), ctypes.c_void_p(ipiv.ctypes.data), ctypes.c_void_p(b.ctypes.data), _int(n),
+                      ctypes.byref(info))
+    if info.value != 0:
+        raise RuntimeError(f"dgbtrs: argument {-info.value} had an illegal value")
+
+
+_BLAS_LOCAL = None
+
+
+def _blas_threads_local() -> list:
+    """``openblas_set_num_threads_local`` of each OpenBLAS loaded in this process (Linux; [] elsewhere or if none).
+
+    Two dgbtrf at once must not each start OpenBLAS's own threads: measured at three modes per link, the two
+    halves took 1.8-3.0 s that way against 0.58-0.90 s with one OpenBLAS thread each (the one piece 1.37 s).
+    """
+    global _BLAS_LOCAL
+    if _BLAS_LOCAL is None:
+        found = []
+        try:
+            with open("/proc/self/maps") as maps:
+                paths = sorted({line.split()[-1] for line in maps if "openblas" in line.lower() and ".so" in line})
+        except OSError:
+            paths = []
+        for path in paths:
+            try:
+                fn = ctypes.CDLL(path).openblas_set_num_threads_local
+            except (OSError, AttributeError):
+                continue
+            fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
+            found.append(fn)
+        _BLAS_LOCAL = found
+    return _BLAS_LOCAL
+
+
+def _one_blas_thread(work):
+    """``work`` with OpenBLAS on one thread in the thread that runs it (as it was after)."""
+    def run():
+        setters = _blas_threads_local()
+        before = [fn(1) for fn in setters]
+        try:
+            work()
+        finally:
+            for fn, n in zip(setters, before):
+                fn(n)
+    return run
+
+
+def _both(first, second) -> None:
+    """Run the two halves' work at once on the compiled functions' thread pool (in turn on one thread)."""
+    from madl.codegen import THREADS, _pool
+
+    if THREADS > 1:
+        job = _pool().submit(_one_blas_thread(second))
+        _one_blas_thread(first)()
+        job.result()
+    else:
+        first()
+        second()
+
+
+def _dense(ab: np.ndarray, kl: int, ku: int, rows: range, cols: range) -> np.ndarray:
+    """A[rows, cols] of the (unfactored) band in ``ab`` (A[i, j] at ab[kl + ku + i − j, j]; zero off the band)."""
+    out = np.zeros((len(rows), len(cols)))
+    for c, j in enumerate(cols):
+        for r, i in enumerate(rows):
+            if -ku <= i - j <= kl:
+                out[r, c] = ab[kl + ku + i - j, j]
+    return out
+
+
+class SplitBandLU:
+    """The LU of a band matrix in two halves (module docstring), factorised in place (kl == ku).
+
+    ``ab1`` is A1 in LAPACK band storage (2·kl + ku + 1 rows, K columns), ``ab2`` A2's reversal A2f
+    (N − K columns), ``B`` = A[K−ku:K, K:K+ku] and ``C`` = A[K:K+kl, K−kl:K] the coupling blocks, dense.
+    ``info`` is the two dgbtrf's: where it is not (0, 0) a half is singular and nothing else is computed.
+    :func:`split_band` makes the four from a whole band.
+    """
+
+    def __init__(self, ab1: np.ndarray, ab2: np.ndarray, B: np.ndarray, C: np.ndarray, kl: int, ku: int):
+        if kl != ku:
+            raise ValueError(f"the split band LU needs kl == ku (got kl = {kl}, ku = {ku})")
+        lib = _sweeps()
+        if not lib:
+            raise RuntimeError("the split band LU needs its compiled sweeps (no C compiler)")
+        L, K = ab1.shape
+        N2 = ab2.shape[1]
+        w = kl + ku
+        if min(K, N2) < w or L != 2 * kl + ku + 1 or ab2.shape[0] != L:
+            raise ValueError(f"halves of {K} and {N2} unknowns (band rows {L}, kl = {kl}): each needs at least {w}")
+        if not (ab1.flags.f_contiguous and ab2.flags.f_contiguous):
+            raise ValueError("the halves' bands must be Fortran-ordered")
+        self.kl, self.ku, self.K, self.shape = kl, ku, K, (K + N2, K + N2)
+        self._lib = lib
+        self._ab1, self._ab2 = ab1, ab2
+        self._B, self._C = B, C
+        self._p1 = np.zeros(K, dtype=np.int32)
+        self._p2 = np.zeros(N2, dtype=np.int32)
+        infos = [0, 0]
+
+        def first():
+            infos[0] = _dgbtrf(ab1, K, kl, ku, self._p1)
+
+        def second():
+            infos[1] = _dgbtrf(ab2, N2, ku, kl, self._p2)
+
+        _both(first, second)
+        self.info = tuple(infos)
+        if infos[0] or infos[1]:
+            return
+        # the corners of the inverses: P = (A1⁻¹)[-kl:, -ku:], Pf = (A2f⁻¹)[-ku:, -kl:] (Q = Pf reversed)
+        self._U1 = self._upper_tail(ab1, kl)
+        self._U2 = self._upper_tail(ab2, ku)
+        self._H1, self._W1 = self._forward_units(ab1, self._p1, kl, ku, ku)  # L1⁻¹P1 of A1's last ku unit vectors
+        self._H2, self._W2 = self._forward_units(ab2, self._p2, ku, kl, kl)  # of A2f's last kl
+        P = solve_triangular(self._U1, self._H1[-kl:])  # (kl, ku)
+        Pf = solve_triangular(self._U2, self._H2[-ku:])  # (ku, kl)
+        Q = Pf[::-1, ::-1]
+        self._P, self._Q = P, Q
+        self._reduced = lu_factor(np.block([[np.eye(kl), P @ B], [Q @ C, np.eye(ku)]]))
+        self._reduced_t = None
+
+    def _upper_tail(self, ab: np.ndarray, t: int) -> np.ndarray:
+        """U[n−t:, n−t:] of a factorised half (U[i, j] at row kl + ku + i − j of column j)."""
+        k = self.kl + self.ku
+        n = ab.shape[1]
+        U = np.zeros((t, t))
+        for c in range(t):
+            U[: c + 1, c] = ab[k - c : k + 1, n - t + c]
+        return U
+
+    def _forward_units(self, ab, piv, kl: int, ku: int, t: int):
+        """L⁻¹P of a half (kl, ku its own) applied to its last t unit vectors: the nonzero window, and where it starts."""
+        n = ab.shape[1]
+        start = max(0, n - t - kl)
+        scratch = np.zeros(n)
+        H = np.empty((n - start, t))
+        for c in range(t):
+            scratch[start:] = 0.0
+            scratch[n - t + c] = 1.0
+            self._forward(ab, kl, ku, piv, scratch, start)
+            H[:, c] = scratch[start:]
+        return H, start
+
+    def _forward(self, ab, kl, ku, piv, b, j0=0) -> None:
+        n = ab.shape[1]
+        self._lib.madl_band_forward(n, kl, ku, ab.ctypes.data, ab.shape[0], piv.ctypes.data, b.ctypes.data, j0, n)
+
+    def _back(self, ab, b) -> None:
+        self._lib.madl_band_back(ab.shape[1], self.kl + self.ku, ab.ctypes.data, ab.shape[0], b.ctypes.data)
+
+    def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+        """A⁻¹·rhs (``trans="T"``: A⁻ᵀ·rhs)."""
+        if trans == "T":
+            return self._solve_t(rhs)
+        K, kl, ku = self.K, self.kl, self.ku
+        ab1, ab2 = self._ab1, self._ab2
+        f1 = np.array(rhs[:K], dtype=float)
+        f2 = np.array(rhs[K:][::-1], dtype=float)
+        _both(lambda: self._forward(ab1, kl, ku, self._p1, f1), lambda: self._forward(ab2, ku, kl, self._p2, f2))
+        alpha = solve_triangular(self._U1, f1[-kl:])
+        beta = solve_triangular(self._U2, f2[-ku:])[::-1]
+        ab_ = lu_solve(self._reduced, np.concatenate([alpha, beta]))
+        a, b = ab_[:kl], ab_[kl:]
+        f1[self._W1 :] -= self._H1 @ (self._B @ b)
+        f2[self._W2 :] -= self._H2 @ (self._C @ a)[::-1]
+        _both(lambda: self._back(ab1, f1), lambda: self._back(ab2, f2))
+        return np.concatenate([f1, f2[::-1]])
+
+    def _solve_t(self, rhs: np.ndarray) -> np.ndarray:
+        K, kl, ku = self.K, self.kl, self.ku
+        N2 = self.shape[0] - K
+        if self._reduced_t is None:
+            self._reduced_t = lu_factor(np.block([[np.eye(ku), self._P.T @ self._C.T],
+                                                  [self._Q.T @ self._B.T, np.eye(kl)]]))
+        ab1, ab2 = self._ab1, self._ab2
+        g1 = np.array(rhs[:K], dtype=float)
+        g2 = np.array(rhs[K:][::-1], dtype=float)
+        _both(lambda: _dgbtrs_t(ab1, kl, ku, self._p1, g1), lambda: _dgbtrs_t(ab2, ku, kl, self._p2, g2))
+        gamma, delta = g1[-ku:], g2[-kl:][::-1]
+        dc = lu_solve(self._reduced_t, np.concatenate([gamma, delta]))
+        d, c = dc[:ku], dc[ku:]
+        e1 = np.zeros(K)
+        e1[-kl:] = self._C.T @ c
+        e2 = np.zeros(N2)
+        e2[-ku:] = (self._B.T @ d)[::-1]
+        _both(lambda: _dgbtrs_t(ab1, kl, ku, self._p1, e1), lambda: _dgbtrs_t(ab2, ku, kl, self._p2, e2))
+        return np.concatenate([g1 - e1, (g2 - e2)[::-1]])
+
+
+def split_band(ab: np.ndarray, kl: int, ku: int, K: int):
+    """(ab1, ab2, B, C) of :class:`SplitBandLU` from a whole (unfactored) band ``ab`` split at K (copies)."""
+    L, N = ab.shape
+    B = _dense(ab, kl, ku, range(K - ku, K), range(K, K + ku))
+    C = _dense(ab, kl, ku, range(K, K + kl), range(K - kl, K))
+    ab1 = np.array(ab[:, :K], order="F")
+    for j in range(K - kl, K):  # C's entries (rows >= K) are not A1's
+        ab1[kl + ku + (K - j):, j] = 0.0
+    ab2 = np.zeros((L, N - K), order="F")
+    # A2f[i, j] = A2[N2-1-i, N2-1-j] at row kl + ku + i − j: rows kl.. of the columns reversed, and the columns
+    ab2[kl:, :] = ab[kl:, K:][::-1, ::-1]
+    for j2 in range(N - K - ku, N - K):  # B's entries came along below row N2 − 1 of the last columns
+        ab2[kl + ku + (N - K - j2):, j2] = 0.0
+    return ab1, ab2, B, C
