@@ -198,12 +198,14 @@ def _newton_blocks(rng, n, n_a, m):
     return jac_t, t, y, ym, Ja, Jb
 
 
-@pytest.mark.parametrize("n, m", [(4, 12), (4, 1501), (6, 400)])
+@pytest.mark.parametrize("n, m", [(2, 5), (4, 5), (4, 12), (4, 1501), (6, 400), (4, 257)])
 def test_the_split_band_lu_solves_the_newton_system(n, m):
     """The band LU in two halves, factorised at once on two threads and joined through their tails
     (madl.ocp.indirect.band), solves J·x = b and Jᵀ·x = b for the independently assembled CSC matrix J, and its
-    blocks are written straight into the two halves (the second one reversed): checked by J·x − b, at sizes where
-    the split falls on odd and even node counts and just above the smallest the tails allow."""
+    blocks are written straight into the two halves (the second one reversed): checked by J·x − b, at the smallest
+    sizes the tails allow (m = 5: each half has kl + ku unknowns), at odd and even node counts, with the two
+    blocks that straddle the split in different chunks of the threaded assembly (m = 257), and for a 2-D
+    right-hand side."""
     from madl.ocp.indirect import band
     from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 
@@ -221,11 +223,17 @@ def test_the_split_band_lu_solves_the_newton_system(n, m):
         np.testing.assert_allclose(J @ x, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
         xt = lu.solve(b, trans="T")
         np.testing.assert_allclose(J.T @ xt, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
+    b2 = rng.normal(size=(n * m, 2))
+    np.testing.assert_allclose(J @ lu.solve(b2), b2, atol=1e-9 * np.max(np.abs(b2)), rtol=0)
+    with pytest.raises(ValueError, match="each half"):
+        BandLU(*_newton_blocks(rng, n, n_a, 4), split=True)
 
 
 def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factorised_whole(monkeypatch):
-    """A1 = A[:K, :K] can be singular where A is not. SplitBandLU says so (dgbtrf's info) for a band whose column
-    K − 1 has entries only below row K; BandLU then factorises the matrix in one piece and still solves it."""
+    """A1 = A[:K, :K] can be singular, or nearly, where A is not. SplitBandLU says so for a band whose column K − 1
+    has entries only below row K (dgbtrf's info), or within A1 only at 1e-14 of their values (the tails' system's
+    condition number, above SPLIT_MAX_COND; at full values it is small); BandLU then factorises the matrix in one
+    piece and still solves it."""
     from madl.ocp.indirect import band
     from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
 
@@ -246,10 +254,21 @@ def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factoris
     assert np.linalg.matrix_rank(dense) == N and np.linalg.matrix_rank(dense[:K, :K]) < K
     lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
     assert lu.info[0] > 0 and lu.info[1] == 0
+    # nearly singular: column K − 1 of A1 at 1e-14 of its values; the tails' system's condition number says so
+    col = [rng.normal() for _ in range(kl + 1)]
+    for r, i in enumerate(range(K - 1 - kl, K)):
+        ab[2 * kl + i - (K - 1), K - 1] = 1e-14 * col[r]
+    near = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
+    assert near.info == (0, 0) and near.reduced_cond > band.SPLIT_MAX_COND
+    for r, i in enumerate(range(K - 1 - kl, K)):
+        ab[2 * kl + i - (K - 1), K - 1] = col[r]
+    fine = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
+    assert fine.info == (0, 0) and fine.reduced_cond < 1e6
 
     class Singular:
         def __init__(self, *args):
             self.info = (1, 0)
+            self.reduced_cond = 1.0
 
     monkeypatch.setattr(band, "SplitBandLU", Singular)
     n, n_a, m = 4, 2, 200

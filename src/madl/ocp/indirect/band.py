@@ -24,9 +24,11 @@ forward sweep's result in its tail, and a back sweep. The sweeps are a few lines
 (:data:`_SWEEPS`, compiled once and cached like the model's functions); the factorisations are LAPACK's.
 
 The answer is the one-piece LU's to rounding (tests/ocp/test_collocation.py checks both against the
-assembled matrix). A1 and A2 are principal blocks of A: either may be singular where A is not; then
-``info`` (dgbtrf's) says so and :class:`~madl.ocp.indirect.newton_matrix.BandLU` factorises A in one
-piece instead. Transposed solves (the σ_min estimate of
+assembled matrix). A1 and A2 are principal blocks of A: either may be singular, or nearly, where A is not; then
+``info`` (dgbtrf's) or ``reduced_cond`` (the tails' system's condition number, which grows with the
+half's, above ``SPLIT_MAX_COND``) says so, and :class:`~madl.ocp.indirect.newton_matrix.BandLU`
+factorises A in one piece instead. On case 1's Newton matrices the split's residuals are 2e-11 to 3e-9
+of the right-hand side's norm, the one piece's 4e-12 to 8e-9, the two solutions the same to 4e-11. Transposed solves (the σ_min estimate of
 :func:`madl.ocp.indirect.branch.smallest_singular_value`) use the same corners, with two dgbtrs half
 solves on each side.
 
@@ -40,7 +42,11 @@ import ctypes
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve, solve_triangular
 
-__all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS"]
+__all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS", "SPLIT_MAX_COND"]
+
+# above this condition number of the tails' system (SplitBandLU.reduced_cond) a half is taken as singular: its
+# solves would lose more than about 1e-5 of their accuracy (see where it is computed)
+SPLIT_MAX_COND = 1e11
 
 # the split from this many unknowns: every flexible mesh of case 1 (78,690 unknowns at one mode per link, where
 # it factorises in 0.044 s against 0.083 s); the rigid meshes (a few thousand) stay in one piece
@@ -183,30 +189,35 @@ def _blas_threads_local() -> list:
     return _BLAS_LOCAL
 
 
-def _one_blas_thread(work):
-    """``work`` with OpenBLAS on one thread in the thread that runs it (as it was after)."""
-    def run():
-        setters = _blas_threads_local()
-        before = [fn(1) for fn in setters]
-        try:
-            work()
-        finally:
-            for fn, n in zip(setters, before):
-                fn(n)
-    return run
-
-
 def _both(first, second) -> None:
-    """Run the two halves' work at once on the compiled functions' thread pool (in turn on one thread)."""
+    """Run the two halves' work at once, ``second`` on the compiled functions' thread pool, with OpenBLAS on one
+    thread meanwhile (in turn on one thread, or when called from a pool thread, which would wait for itself)."""
+    import threading
+
     from madl.codegen import THREADS, _pool
 
-    if THREADS > 1:
-        job = _pool().submit(_one_blas_thread(second))
-        _one_blas_thread(first)()
-        job.result()
-    else:
+    if THREADS == 1 or threading.current_thread().name.startswith("madl-columns"):
         first()
         second()
+        return
+    # openblas_set_num_threads_local sets the whole process's count in some builds (measured here: the main
+    # thread reads 1 after the pool thread set it), the calling thread's in others: so it is set in both, and
+    # restored by the caller only, once both halves are done
+    setters = _blas_threads_local()
+    before = [fn(1) for fn in setters]
+
+    def pooled():
+        for fn in setters:
+            fn(1)
+        second()
+
+    try:
+        job = _pool().submit(pooled)
+        first()
+        job.result()
+    finally:
+        for fn, n in zip(setters, before):
+            fn(n)
 
 
 def _dense(ab: np.ndarray, kl: int, ku: int, rows: range, cols: range) -> np.ndarray:
@@ -268,7 +279,12 @@ class SplitBandLU:
         Pf = solve_triangular(self._U2, self._H2[-ku:])  # (ku, kl)
         Q = Pf[::-1, ::-1]
         self._P, self._Q = P, Q
-        self._reduced = lu_factor(np.block([[np.eye(kl), P @ B], [Q @ C, np.eye(ku)]]))
+        reduced = np.block([[np.eye(kl), P @ B], [Q @ C, np.eye(ku)]])
+        # a nearly singular half shows here: its corner of the inverse, and with it this condition number, grows
+        # as the half's (measured: cond(A1) 1.8e8, 1.8e12, 1.8e14 gave 1.7e8, 1.7e12, 1.7e14 and solves with
+        # residuals 2e-9, 3e-5, 5e-3 where the one piece's were 1e-15); case 1's Newton matrices give 3e7-6e8
+        self.reduced_cond = float(np.linalg.cond(reduced))
+        self._reduced = lu_factor(reduced)
         self._reduced_t = None
 
     def _upper_tail(self, ab: np.ndarray, t: int) -> np.ndarray:
@@ -301,7 +317,10 @@ class SplitBandLU:
         self._lib.madl_band_back(ab.shape[1], self.kl + self.ku, ab.ctypes.data, ab.shape[0], b.ctypes.data)
 
     def solve(self, rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-        """A⁻¹·rhs (``trans="T"``: A⁻ᵀ·rhs)."""
+        """A⁻¹·rhs (``trans="T"``: A⁻ᵀ·rhs); a 2-D ``rhs`` column by column."""
+        rhs = np.asarray(rhs, dtype=float)
+        if rhs.ndim == 2:
+            return np.column_stack([self.solve(column, trans) for column in rhs.T])
         if trans == "T":
             return self._solve_t(rhs)
         K, kl, ku = self.K, self.kl, self.ku

@@ -171,7 +171,7 @@ def solve_collocation(
     y = np.array(y, dtype=float)
     p = np.zeros(0) if p is None else np.array(p, dtype=float)
     stats = {"jacobians": 0, "factorizations": 0, "residuals": 0, "jacobian_s": 0.0, "lu_s": 0.0,
-             "residual_s": 0.0, "refinements": 0, "damped_steps": 0}
+             "residual_s": 0.0, "refinements": 0, "damped_steps": 0, "one_piece_after_split": 0}
     total_iter = 0
     unconverged_rounds = 0
     while True:
@@ -290,6 +290,7 @@ def _newton(fun, jac, bc_a, bc_b, t, y, p, tol, bc_tol, max_iter, stats, stall=N
                     break
                 stats["jacobians"] += 1
                 stats["factorizations"] += 1
+                stats["one_piece_after_split"] += int(lu.split_singular)
                 stats["jacobian_s"] += time.perf_counter() - tj - lu.factor_s
                 stats["lu_s"] += lu.factor_s
             else:

@@ -160,6 +160,11 @@ class BandLU:
     same matrices (NATURAL order, the 2-core machine): 0.47 s against 0.87 s for two modes per link
     (347,358 unknowns), 0.07 s against 0.16 s for one; and SuperLU fails with "not enough memory" on the
     three-mode matrix, whose band takes 1.4 GB.
+
+    ``split`` (None: from ``band.SPLIT_MIN_UNKNOWNS`` unknowns, when kl == ku and the sweeps compile): factorise
+    the band in two halves at once (:class:`madl.ocp.indirect.band.SplitBandLU`), its blocks written straight
+    into them; ``lub`` and ``piv`` are then None. Where a half is singular, or nearly (``band.SPLIT_MAX_COND``),
+    the matrix is built again and factorised in one piece, and ``split_singular`` says so (the Newton engine counts these in its stats).
     """
 
     def __init__(self, jac_t, t, y, ym, Ja, Jb, midpoints: bool = True, split: bool | None = None):
@@ -169,20 +174,26 @@ class BandLU:
         self.kl, self.ku, self.shape = kl, ku, (n * m, n * m)
         self.lub = self.piv = None
         self._split = None
-        self.split_singular = False  # a half of the split was singular, and the matrix was factorised in one piece
+        self.split_singular = False  # a half of the split was singular or nearly, and A was factorised in one piece
+        splittable = kl == ku and min(n_a + (m // 2) * n, n * m - n_a - (m // 2) * n) >= kl + ku
         if split is None:
-            split = kl == ku and n * m >= band.SPLIT_MIN_UNKNOWNS and band.available()
+            split = splittable and n * m >= band.SPLIT_MIN_UNKNOWNS and band.available()
+        elif split and not splittable:
+            raise ValueError(f"the split band LU needs kl == ku and at least {kl + ku} unknowns in each half "
+                             f"(n = {n}, n_a = {n_a}, {m} nodes)")
+        split_s = 0.0
         if split:
             ab1, ab2, B, C = self._assemble_split(jac_t, t, y, ym, Ja, Jb, midpoints)
             started = time.perf_counter()
             lu = band.SplitBandLU(ab1, ab2, B, C, kl, ku)
-            self.factor_s = time.perf_counter() - started
-            if lu.info == (0, 0):
+            self.factor_s = split_s = time.perf_counter() - started
+            if lu.info == (0, 0) and lu.reduced_cond <= band.SPLIT_MAX_COND:
                 self._split = lu
                 return
             del ab1, ab2, lu
             self.split_singular = True
         self._one_piece(jac_t, t, y, ym, Ja, Jb, midpoints)
+        self.factor_s += split_s
 
     @staticmethod
     def _view(flat, offset: int, count: int, n: int, rows: int, L: int, sign: int = 1, cols: int | None = None):
