@@ -45,7 +45,9 @@ runner = CliRunner()
 def _result_files(folder: Path) -> list[Path]:
     if not folder.is_dir():
         return []
-    return [p for p in folder.rglob("*") if p.is_file() and p.name not in (MARKER, RECORD)]
+    # (not the marker's temporary file either: seen while the folder is claimed, it is no result; taken for one,
+    # the signal came before the command had the folder, and CI failed on the message that did not name it)
+    return [p for p in folder.rglob("*") if p.is_file() and p.name not in (MARKER, RECORD, f".{MARKER}.tmp")]
 
 
 def _wait(proc: subprocess.Popen, ready) -> bool:
@@ -143,3 +145,26 @@ def test_every_command_moment_and_signal(tmp_path, args, moment, sig):
 def test_solve_stops_whenever_ctrl_c_comes(tmp_path, delay):
     """Ctrl-C at fixed times through a whole solve (the issue saw it ignored in 4 of 5 tries)."""
     _interrupt(tmp_path, SOLVE, signal.SIGINT, f"{delay} s")
+
+
+def test_a_signal_while_the_folder_is_being_claimed_names_it(tmp_path, monkeypatch, capsys):
+    """Between the claim's marker and the folder's entry among the open ones, a signal still names the folder and
+    marks it as interrupted (the window CI once hit: the folder was marked, the message did not name it)."""
+    from madl.cli import guard
+    from madl.io import outdir
+
+    folder = tmp_path / "out"
+    folder.mkdir()
+    outdir._write_marker(folder, "madl solve: started")
+    monkeypatch.setattr(guard, "_claiming", [(str(folder), "solve")])
+    monkeypatch.setattr(guard, "_open", [])
+
+    def leave(code):
+        raise SystemExit(code)
+
+    monkeypatch.setattr(guard.os, "_exit", leave)
+    with pytest.raises(SystemExit):
+        guard._interrupted(signal.SIGTERM)
+    err = capsys.readouterr().err
+    assert err.startswith("madl: interrupted by SIGTERM") and f"{folder} is incomplete (marked INCOMPLETE)" in err
+    assert (folder / MARKER).read_text(encoding="utf-8").startswith("madl solve was interrupted by SIGTERM at ")

@@ -154,35 +154,6 @@ def test_newton_matrix_is_the_jacobian_of_the_collocation_equations(m):
         np.testing.assert_allclose(J[:, j], (rp - rm) / (2 * eps), atol=1e-7, rtol=1e-6)
 
 
-@pytest.mark.parametrize("m", [2, 3, 1500])
-def test_band_lu_solves_the_newton_system(m):
-    """BandLU (LAPACK's banded LU, written block by block into band storage) solves J·x = b for the CSC matrix J.
-
-    J is the independently checked CSC assembly (test above); x is checked by J·x − b, not against another solver.
-    """
-    from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
-
-    rng = np.random.default_rng(5)
-    n, n_a = 4, 3
-    A = rng.normal(size=(n, n))
-
-    def jac_t(y):
-        J = np.broadcast_to(A, (y.shape[1], n, n)) + 0.1 * y.T[:, :, None]
-        return np.ascontiguousarray(J.transpose(0, 2, 1))
-
-    t = np.sort(np.concatenate([[0.0, 2.0], rng.uniform(0, 2, m - 2)]))
-    y = rng.normal(size=(n, m))
-    ym = rng.normal(size=(n, m - 1))
-    Ja, Jb = rng.normal(size=(n_a, n)), rng.normal(size=(n - n_a, n))
-    J = newton_matrix(jac_t, t, y, ym, Ja, Jb, np.zeros((n - n_a, 0)))
-    lu = BandLU(jac_t, t, y, ym, Ja, Jb)
-    b = rng.normal(size=n * m)
-    x = lu.solve(b)
-    np.testing.assert_allclose(J @ x, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
-    xt = lu.solve(b, trans="T")
-    np.testing.assert_allclose(J.T @ xt, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
-
-
 def _newton_blocks(rng, n, n_a, m):
     """Jacobians, mesh, iterate and boundary Jacobians of a made-up Hermite–Simpson Newton system."""
     A = rng.normal(size=(n, n))
@@ -196,6 +167,26 @@ def _newton_blocks(rng, n, n_a, m):
     ym = rng.normal(size=(n, m - 1))
     Ja, Jb = rng.normal(size=(n_a, n)), rng.normal(size=(n - n_a, n))
     return jac_t, t, y, ym, Ja, Jb
+
+
+@pytest.mark.parametrize("m", [2, 3, 1500])
+def test_band_lu_solves_the_newton_system(m):
+    """BandLU (LAPACK's banded LU, written block by block into band storage) solves J·x = b for the CSC matrix J.
+
+    J is the independently checked CSC assembly (test above); x is checked by J·x − b, not against another solver.
+    """
+    from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
+
+    rng = np.random.default_rng(5)
+    n, n_a = 4, 3
+    jac_t, t, y, ym, Ja, Jb = _newton_blocks(rng, n, n_a, m)
+    J = newton_matrix(jac_t, t, y, ym, Ja, Jb, np.zeros((n - n_a, 0)))
+    lu = BandLU(jac_t, t, y, ym, Ja, Jb)  # kl != ku: the one piece
+    b = rng.normal(size=n * m)
+    x = lu.solve(b)
+    np.testing.assert_allclose(J @ x, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
+    xt = lu.solve(b, trans="T")
+    np.testing.assert_allclose(J.T @ xt, b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
 
 
 @pytest.mark.parametrize("n, m", [(2, 5), (4, 5), (4, 12), (4, 1501), (6, 400), (4, 257)])

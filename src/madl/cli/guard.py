@@ -20,6 +20,7 @@ import signal
 import sys
 import threading
 import time
+from pathlib import Path
 
 __all__ = ["main", "open_out", "close_out", "abandon_open", "EXIT_CODES", "WAIT_S"]
 
@@ -27,6 +28,7 @@ EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal's num
 WAIT_S = 0.1  # how often the main thread looks up from waiting (a signal interrupts the wait at once anyway)
 
 _open: list = []  # ResultFolders claimed by the running command and not yet complete
+_claiming: list = []  # (--out, command) being claimed: a signal may find it marked but not yet in _open
 _stopping: list[int] = []
 
 
@@ -54,8 +56,13 @@ def open_out(out_dir, command: str, force: bool = False):
         return None
     from madl.io.outdir import claim_folder
 
-    folder = claim_folder(out_dir, command, force=force)
-    _open.append(folder)
+    claim = (out_dir, command)
+    _claiming.append(claim)
+    try:
+        folder = claim_folder(out_dir, command, force=force)
+        _open.append(folder)
+    finally:
+        _claiming.remove(claim)
     return folder
 
 
@@ -97,6 +104,13 @@ def _interrupted(signum: int) -> None:
         except OSError:
             pass  # its marker from the start stays
         folders.append(str(folder.path))
+    for path, command in list(_claiming):  # being claimed: named if it is marked already
+        try:
+            if outdir is not None and (Path(path) / outdir.MARKER).exists():
+                outdir._write_marker(Path(path), f"madl {command} was interrupted by {name} at {when}")
+                folders.append(str(path))
+        except OSError:
+            pass
     where = f"; {', '.join(folders)} {'is' if len(folders) == 1 else 'are'} incomplete (marked INCOMPLETE)" \
         if folders else ""
     try:
