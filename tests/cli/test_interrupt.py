@@ -148,23 +148,52 @@ def test_solve_stops_whenever_ctrl_c_comes(tmp_path, delay):
 
 
 def test_a_signal_while_the_folder_is_being_claimed_names_it(tmp_path, monkeypatch, capsys):
-    """Between the claim's marker and the folder's entry among the open ones, a signal still names the folder and
-    marks it as interrupted (the window CI once hit: the folder was marked, the message did not name it)."""
+    """A signal between the claim's marker and the folder's entry among the open ones waits for the claim, then
+    names the folder and marks it as interrupted (the window CI once hit: the folder was marked, the message did not
+    name it). The claim is held in that window by a stand-in for claim_folder."""
+    import threading
+
     from madl.cli import guard
     from madl.io import outdir
 
-    folder = tmp_path / "out"
-    folder.mkdir()
-    outdir._write_marker(folder, "madl solve: started")
-    monkeypatch.setattr(guard, "_claiming", [(str(folder), "solve")])
     monkeypatch.setattr(guard, "_open", [])
+    monkeypatch.setattr(guard, "_claim_lock", threading.Lock(), raising=False)  # the handler keeps it: a fresh one
+    release = threading.Event()
+    claim = outdir.claim_folder
+
+    def slow_claim(*args, **kwargs):
+        folder = claim(*args, **kwargs)  # marked INCOMPLETE
+        release.wait(5.0)
+        return folder
+
+    monkeypatch.setattr(outdir, "claim_folder", slow_claim)
 
     def leave(code):
         raise SystemExit(code)
 
     monkeypatch.setattr(guard.os, "_exit", leave)
-    with pytest.raises(SystemExit):
-        guard._interrupted(signal.SIGTERM)
+    folder = tmp_path / "out"
+    worker = threading.Thread(target=guard.open_out, args=(str(folder), "solve"))
+    worker.start()
+    deadline = time.perf_counter() + 5.0
+    while not (folder / MARKER).exists():
+        assert time.perf_counter() < deadline
+        time.sleep(0.01)
+    handled = []
+
+    def handler():
+        try:
+            guard._interrupted(signal.SIGTERM)
+        except SystemExit as exc:
+            handled.append(exc.code)
+
+    signalled = threading.Thread(target=handler)
+    signalled.start()
+    time.sleep(0.2)
+    release.set()
+    worker.join(5.0)
+    signalled.join(5.0)
+    assert handled, "the handler did not finish"
     err = capsys.readouterr().err
     assert err.startswith("madl: interrupted by SIGTERM") and f"{folder} is incomplete (marked INCOMPLETE)" in err
     assert (folder / MARKER).read_text(encoding="utf-8").startswith("madl solve was interrupted by SIGTERM at ")

@@ -20,7 +20,6 @@ import signal
 import sys
 import threading
 import time
-from pathlib import Path
 
 __all__ = ["main", "open_out", "close_out", "abandon_open", "EXIT_CODES", "WAIT_S"]
 
@@ -28,7 +27,10 @@ EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal's num
 WAIT_S = 0.1  # how often the main thread looks up from waiting (a signal interrupts the wait at once anyway)
 
 _open: list = []  # ResultFolders claimed by the running command and not yet complete
-_claiming: list = []  # (--out, command) being claimed: a signal may find it marked but not yet in _open
+# held while --out is claimed and entered in _open: a signal handler waits for it, so that a folder the claim has
+# marked is always one it names (CI once caught the signal between the two)
+_claim_lock = threading.Lock()
+CLAIM_WAIT_S = 2.0  # how long the handler waits for a claim under way (it only checks, cleans and marks a folder)
 _stopping: list[int] = []
 
 
@@ -56,13 +58,9 @@ def open_out(out_dir, command: str, force: bool = False):
         return None
     from madl.io.outdir import claim_folder
 
-    claim = (out_dir, command)
-    _claiming.append(claim)
-    try:
+    with _claim_lock:
         folder = claim_folder(out_dir, command, force=force)
         _open.append(folder)
-    finally:
-        _claiming.remove(claim)
     return folder
 
 
@@ -94,6 +92,7 @@ def _stop_live_displays() -> None:
 def _interrupted(signum: int) -> None:
     """Mark the open folders, say so in one line, and leave at once (the worker thread is not waited for)."""
     name = signal.Signals(signum).name
+    _claim_lock.acquire(timeout=CLAIM_WAIT_S)  # a claim under way ends first (never released: the process ends)
     _stop_live_displays()
     folders = []
     outdir = sys.modules.get("madl.io.outdir")
@@ -104,13 +103,6 @@ def _interrupted(signum: int) -> None:
         except OSError:
             pass  # its marker from the start stays
         folders.append(str(folder.path))
-    for path, command in list(_claiming):  # being claimed: named if it is marked already
-        try:
-            if outdir is not None and (Path(path) / outdir.MARKER).exists():
-                outdir._write_marker(Path(path), f"madl {command} was interrupted by {name} at {when}")
-                folders.append(str(path))
-        except OSError:
-            pass
     where = f"; {', '.join(folders)} {'is' if len(folders) == 1 else 'are'} incomplete (marked INCOMPLETE)" \
         if folders else ""
     try:

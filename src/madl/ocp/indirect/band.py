@@ -193,6 +193,7 @@ def _both(first, second) -> None:
     """Run the two halves' work at once, ``second`` on the compiled functions' thread pool, with OpenBLAS on one
     thread meanwhile (in turn on one thread, or when called from a pool thread, which would wait for itself)."""
     import threading
+    from concurrent.futures import wait
 
     from madl.codegen import THREADS, _pool
 
@@ -213,7 +214,10 @@ def _both(first, second) -> None:
 
     try:
         job = _pool().submit(pooled)
-        first()
+        try:
+            first()
+        finally:
+            wait([job])  # the pool's half is done (even when the first failed) before the count is restored
         job.result()
     finally:
         for fn, n in zip(setters, before):
@@ -268,6 +272,7 @@ class SplitBandLU:
 
         _both(first, second)
         self.info = tuple(infos)
+        self.reduced_cond = np.inf
         if infos[0] or infos[1]:
             return
         # the corners of the inverses: P = (A1⁻¹)[-kl:, -ku:], Pf = (A2f⁻¹)[-ku:, -kl:] (Q = Pf reversed)
@@ -275,11 +280,15 @@ class SplitBandLU:
         self._U2 = self._upper_tail(ab2, ku)
         self._H1, self._W1 = self._forward_units(ab1, self._p1, kl, ku, ku)  # L1⁻¹P1 of A1's last ku unit vectors
         self._H2, self._W2 = self._forward_units(ab2, self._p2, ku, kl, kl)  # of A2f's last kl
-        P = solve_triangular(self._U1, self._H1[-kl:])  # (kl, ku)
-        Pf = solve_triangular(self._U2, self._H2[-ku:])  # (ku, kl)
-        Q = Pf[::-1, ::-1]
-        self._P, self._Q = P, Q
-        reduced = np.block([[np.eye(kl), P @ B], [Q @ C, np.eye(ku)]])
+        with np.errstate(all="ignore"):
+            P = solve_triangular(self._U1, self._H1[-kl:], check_finite=False)  # (kl, ku)
+            Pf = solve_triangular(self._U2, self._H2[-ku:], check_finite=False)  # (ku, kl)
+            Q = Pf[::-1, ::-1]
+            self._P, self._Q = P, Q
+            reduced = np.block([[np.eye(kl), P @ B], [Q @ C, np.eye(ku)]])
+        if not np.all(np.isfinite(reduced)):  # a NaN in the matrix, or a pivot so small its corner overflows
+            self.reduced_cond = np.inf  # (taken as singular: the one piece then gives what it gives)
+            return
         # a nearly singular half shows here: its corner of the inverse, and with it this condition number, grows
         # as the half's (measured: cond(A1) 1.8e8, 1.8e12, 1.8e14 gave 1.7e8, 1.7e12, 1.7e14 and solves with
         # residuals 2e-9, 3e-5, 5e-3 where the one piece's were 1e-15); case 1's Newton matrices give 3e7-6e8
@@ -320,7 +329,7 @@ class SplitBandLU:
         """A⁻¹·rhs (``trans="T"``: A⁻ᵀ·rhs); a 2-D ``rhs`` column by column."""
         rhs = np.asarray(rhs, dtype=float)
         if rhs.ndim == 2:
-            return np.column_stack([self.solve(column, trans) for column in rhs.T])
+            return np.column_stack([self.solve(column, trans) for column in rhs.T] or [np.zeros((rhs.shape[0], 0))])
         if trans == "T":
             return self._solve_t(rhs)
         K, kl, ku = self.K, self.kl, self.ku
