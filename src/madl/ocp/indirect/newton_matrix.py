@@ -150,13 +150,6 @@ def newton_matrix(jac_t, t, y, ym, Ja, Jb, Jp, midpoints: bool = True) -> csc_ma
     return csc_matrix((data, pat.indices, pat.indptr), shape=(pat.size, pat.size))
 
 
-# problems (n, n_a) whose split was refused once in this process: their next matrices go in one piece at once. A
-# refusal costs the blocks twice, and the matrices of a search are alike: measured, the 1-mode feasible search by
-# continuation (bounded TPBVPs near a fold) refused 147 of 274 splits and took 212 s; refused per mesh, 13 of 126 and
-# 183 s; against 170 s in one piece
-_SPLIT_REFUSED: set = set()
-
-
 class BandLU:
     """LAPACK's banded LU (dgbtrf, partial pivoting) of the Newton matrix, for problems without unknown parameters.
 
@@ -171,8 +164,7 @@ class BandLU:
     ``split`` (None: from ``band.SPLIT_MIN_UNKNOWNS`` unknowns, when kl == ku and the sweeps compile): factorise
     the band in two halves at once (:class:`madl.ocp.indirect.band.SplitBandLU`), its blocks written straight
     into them; ``lub`` and ``piv`` are then None. Where a half is singular, or nearly (``band.SPLIT_MAX_COND``),
-    the matrix is built again and factorised in one piece, and ``split_singular`` says so (the Newton engine counts
-    these in its stats); later matrices of that size of problem then go in one piece at once (``_SPLIT_REFUSED``).
+    the matrix is built again and factorised in one piece, and ``split_singular`` says so (the Newton engine counts these in its stats).
     """
 
     def __init__(self, jac_t, t, y, ym, Ja, Jb, midpoints: bool = True, split: bool | None = None):
@@ -184,10 +176,8 @@ class BandLU:
         self._split = None
         self.split_singular = False  # a half of the split was singular or nearly, and A was factorised in one piece
         splittable = kl == ku and min(n_a + (m // 2) * n, n * m - n_a - (m // 2) * n) >= kl + ku
-        shape = (n, n_a)
         if split is None:
-            split = (splittable and n * m >= band.SPLIT_MIN_UNKNOWNS and shape not in _SPLIT_REFUSED
-                     and band.available())
+            split = splittable and n * m >= band.SPLIT_MIN_UNKNOWNS and band.available()
         elif split and not splittable:
             raise ValueError(f"the split band LU needs kl == ku and at least {kl + ku} unknowns in each half "
                              f"(n = {n}, n_a = {n_a}, {m} nodes)")
@@ -202,9 +192,6 @@ class BandLU:
                 return
             del ab1, ab2, lu
             self.split_singular = True
-            if len(_SPLIT_REFUSED) >= 64:
-                _SPLIT_REFUSED.clear()
-            _SPLIT_REFUSED.add(shape)
         self._one_piece(jac_t, t, y, ym, Ja, Jb, midpoints)
         self.factor_s += split_s
 
