@@ -222,8 +222,8 @@ def test_the_split_band_lu_solves_the_newton_system(n, m):
 
 def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factorised_whole(monkeypatch):
     """A1 = A[:K, :K] can be singular, or nearly, where A is not. SplitBandLU says so for a band whose column K − 1
-    has entries only below row K (dgbtrf's info), or within A1 only at 1e-14 of their values (the tails' system's
-    condition number, above SPLIT_MAX_COND; at full values it is small); BandLU then factorises the matrix in one
+    has entries only below row K (dgbtrf's info), or within A1 only at 1e-14 of their values (the growth of the
+    tails' system, above SPLIT_MAX_GROWTH; at full values it is small); BandLU then factorises the matrix in one
     piece and still solves it."""
     from madl.ocp.indirect import band
     from madl.ocp.indirect.newton_matrix import BandLU, newton_matrix
@@ -245,21 +245,21 @@ def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factoris
     assert np.linalg.matrix_rank(dense) == N and np.linalg.matrix_rank(dense[:K, :K]) < K
     lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
     assert lu.info[0] > 0 and lu.info[1] == 0
-    # nearly singular: column K − 1 of A1 at 1e-14 of its values; the tails' system's condition number says so
+    # nearly singular: column K − 1 of A1 at 1e-14 of its values; the tails' system's growth says so
     col = [rng.normal() for _ in range(kl + 1)]
     for r, i in enumerate(range(K - 1 - kl, K)):
         ab[2 * kl + i - (K - 1), K - 1] = 1e-14 * col[r]
     near = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
-    assert near.info == (0, 0) and near.reduced_cond > band.SPLIT_MAX_COND
+    assert near.info == (0, 0) and near.growth > band.SPLIT_MAX_GROWTH
     for r, i in enumerate(range(K - 1 - kl, K)):
         ab[2 * kl + i - (K - 1), K - 1] = col[r]
     fine = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
-    assert fine.info == (0, 0) and fine.reduced_cond < 1e6
+    assert fine.info == (0, 0) and fine.growth < 1e3
 
     class Singular:
         def __init__(self, *args):
             self.info = (1, 0)
-            self.reduced_cond = 1.0
+            self.growth = 1.0
 
     monkeypatch.setattr(band, "SplitBandLU", Singular)
     n, n_a, m = 4, 2, 200
@@ -269,6 +269,53 @@ def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factoris
     assert whole.split_singular and whole._split is None
     b = rng.normal(size=n * m)
     np.testing.assert_allclose(J @ whole.solve(b), b, atol=1e-9 * np.max(np.abs(b)), rtol=0)
+
+
+def test_a_nearly_singular_matrix_with_sound_halves_is_split(monkeypatch):
+    """Near a fold of the solutions the Newton matrix A itself is nearly singular while its halves are sound; the
+    split must not be refused there (the one piece faces the same A). A band with sound halves is coupled through C
+    so that A's tails' system I − (P·B)(Q·C) is singular to 1e-12: cond(A) is then above 1e11, the growth stays
+    small, and the split's solution is the dense LU's to what that condition number allows, with a backward error
+    (‖A·x − b‖ / (‖A‖·‖x‖)) at rounding, like the dense LU's."""
+    from madl.ocp.indirect import band
+
+    if not band.available():
+        pytest.skip("no C compiler: the split's sweeps do not compile")
+    rng = np.random.default_rng(11)
+    N, kl, K = 70, 5, 35  # kl odd: (P·B)(Q·C) has a real eigenvalue
+
+    def dense_of(ab):
+        A = np.zeros((N, N))
+        for j in range(N):
+            for i in range(max(0, j - kl), min(N, j + kl + 1)):
+                A[i, j] = ab[2 * kl + i - j, j]
+        return A
+
+    ab = np.zeros((3 * kl + 1, N), order="F")
+    for j in range(N):
+        for i in range(max(0, j - kl), min(N, j + kl + 1)):
+            ab[2 * kl + i - j, j] = rng.normal() + (6.0 if i == j else 0.0)
+    first = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
+    _, _, B, C = band.split_band(ab, kl, kl, K)
+    eig = np.linalg.eigvals(first._P @ B @ first._Q @ C)
+    lam = eig[np.argmin(np.abs(eig.imag) + (np.abs(eig.real) < 1e-3) * 1e9)].real  # a real one, away from zero
+    for j in range(K - kl, K):  # C = A[K:K+kl, K−kl:K] scaled by 1/λ (1 − 1e-12): I − (P·B)(Q·C) then singular to 1e-12
+        for i in range(K, min(K + kl, j + kl + 1)):
+            ab[2 * kl + i - j, j] *= (1 - 1e-12) / lam
+    A = dense_of(ab)
+    assert np.linalg.cond(A) > 1e11
+    lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
+    assert lu.info == (0, 0) and lu.growth < 1e3 < band.SPLIT_MAX_GROWTH
+    _, _, B, C = band.split_band(ab, kl, kl, K)
+    tails = np.block([[np.eye(kl), lu._P @ B], [lu._Q @ C, np.eye(kl)]])
+    assert np.linalg.cond(tails) > 1e11  # (the condition number of the tails' system, refused here until 2026-12-24)
+    assert np.linalg.cond(A[:K, :K]) < 1e4 and np.linalg.cond(A[K:, K:]) < 1e4
+    b = rng.normal(size=N)
+    x, x_dense = lu.solve(b), np.linalg.solve(A, b)
+    backward = np.linalg.norm(A @ x - b) / (np.linalg.norm(A, 2) * np.linalg.norm(x))
+    backward_dense = np.linalg.norm(A @ x_dense - b) / (np.linalg.norm(A, 2) * np.linalg.norm(x_dense))
+    assert backward < 1e-14 and backward_dense < 1e-14
+    assert np.linalg.norm(x - x_dense) / np.linalg.norm(x_dense) < 1e-15 * np.linalg.cond(A)
 
 
 def test_a_solve_frees_each_band_lu_before_it_builds_the_next(monkeypatch):

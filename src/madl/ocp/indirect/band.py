@@ -25,9 +25,10 @@ forward sweep's result in its tail, and a back sweep. The sweeps are a few lines
 
 The answer is the one-piece LU's to rounding (tests/ocp/test_collocation.py checks both against the
 assembled matrix). A1 and A2 are principal blocks of A: either may be singular, or nearly, where A is not; then
-``info`` (dgbtrf's) or ``reduced_cond`` (the tails' system's condition number, which grows with the
-half's, above ``SPLIT_MAX_COND``) says so, and :class:`~madl.ocp.indirect.newton_matrix.BandLU`
-factorises A in one piece instead. On case 1's Newton matrices the split's residuals are 2e-11 to 3e-9
+``info`` (dgbtrf's) or ``growth`` (the larger of ‖P·B_blk‖ and ‖Q·C_blk‖, which grows with the half's
+condition number, above ``SPLIT_MAX_GROWTH``) says so, and :class:`~madl.ocp.indirect.newton_matrix.BandLU`
+factorises A in one piece instead. A nearly singular A with sound halves (near a fold of the solutions) is
+not such a case: its tails' system is then nearly singular too, but the one piece faces the same A. On case 1's Newton matrices the split's residuals are 2e-11 to 3e-9
 of the right-hand side's norm, the one piece's 4e-12 to 8e-9, the two solutions the same to 4e-11. Transposed solves (the σ_min estimate of
 :func:`madl.ocp.indirect.branch.smallest_singular_value`) use the same corners, with two dgbtrs half
 solves on each side.
@@ -42,11 +43,11 @@ import ctypes
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve, solve_triangular
 
-__all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS", "SPLIT_MAX_COND"]
+__all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS", "SPLIT_MAX_GROWTH"]
 
-# above this condition number of the tails' system (SplitBandLU.reduced_cond) a half is taken as singular: its
-# solves would lose more than about 1e-5 of their accuracy (see where it is computed)
-SPLIT_MAX_COND = 1e11
+# above this growth (SplitBandLU.growth) a half is taken as singular: the split's solves then lose accuracy against
+# the one piece's (see where it is computed)
+SPLIT_MAX_GROWTH = 1e8
 
 # the split from this many unknowns: every flexible mesh of case 1 (78,690 unknowns at one mode per link, where
 # it factorises in 0.044 s against 0.083 s); the rigid meshes (a few thousand) stay in one piece
@@ -272,7 +273,7 @@ class SplitBandLU:
 
         _both(first, second)
         self.info = tuple(infos)
-        self.reduced_cond = np.inf
+        self.growth = np.inf
         if infos[0] or infos[1]:
             return
         # the corners of the inverses: P = (A1⁻¹)[-kl:, -ku:], Pf = (A2f⁻¹)[-ku:, -kl:] (Q = Pf reversed)
@@ -285,14 +286,17 @@ class SplitBandLU:
             Pf = solve_triangular(self._U2, self._H2[-ku:], check_finite=False)  # (ku, kl)
             Q = Pf[::-1, ::-1]
             self._P, self._Q = P, Q
-            reduced = np.block([[np.eye(kl), P @ B], [Q @ C, np.eye(ku)]])
+            PB, QC = P @ B, Q @ C
+            reduced = np.block([[np.eye(kl), PB], [QC, np.eye(ku)]])
         if not np.all(np.isfinite(reduced)):  # a NaN in the matrix, or a pivot so small its corner overflows
-            self.reduced_cond = np.inf  # (taken as singular: the one piece then gives what it gives)
-            return
-        # a nearly singular half shows here: its corner of the inverse, and with it this condition number, grows
-        # as the half's (measured: cond(A1) 1.8e8, 1.8e12, 1.8e14 gave 1.7e8, 1.7e12, 1.7e14 and solves with
-        # residuals 2e-9, 3e-5, 5e-3 where the one piece's were 1e-15); case 1's Newton matrices give 3e7-6e8
-        self.reduced_cond = float(np.linalg.cond(reduced))
+            return  # (growth infinite, taken as singular: the one piece then gives what it gives)
+        # A nearly singular half shows in its corner of the inverse: the tails' system's coupling blocks grow as the
+        # half's condition number, and the split's residual with them (tests/ocp/test_collocation.py; measured on a
+        # band whose A1 is scaled towards singular: growth 1.7e7, 1.7e9, 1.7e11 gave residuals 5e-10, 3e-8, 3e-6 of
+        # the right-hand side where a dense LU's were 1e-15). A nearly singular A does not: near the fold of the
+        # 1-mode feasible search (25 matrices, cond(A) ~ 3e13-2e14) the growth stayed 2e5-8e5 and the split's
+        # residuals 1e-9-2e-7, against the one piece's 4e-10-1e-9 on 18 of them and 9e1-3e2 on the other 7.
+        self.growth = max(float(np.linalg.norm(PB, 2)), float(np.linalg.norm(QC, 2)))
         self._reduced = lu_factor(reduced)
         self._reduced_t = None
 

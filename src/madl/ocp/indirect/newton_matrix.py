@@ -163,7 +163,7 @@ class BandLU:
 
     ``split`` (None: from ``band.SPLIT_MIN_UNKNOWNS`` unknowns, when kl == ku and the sweeps compile): factorise
     the band in two halves at once (:class:`madl.ocp.indirect.band.SplitBandLU`), its blocks written straight
-    into them; ``lub`` and ``piv`` are then None. Where a half is singular, or nearly (``band.SPLIT_MAX_COND``),
+    into them; ``lub`` and ``piv`` are then None. Where a half is singular, or nearly (``band.SPLIT_MAX_GROWTH``),
     the matrix is built again and factorised in one piece, and ``split_singular`` says so (the Newton engine counts these in its stats).
     """
 
@@ -187,7 +187,7 @@ class BandLU:
             started = time.perf_counter()
             lu = band.SplitBandLU(ab1, ab2, B, C, kl, ku)
             self.factor_s = split_s = time.perf_counter() - started
-            if lu.info == (0, 0) and lu.reduced_cond <= band.SPLIT_MAX_COND:
+            if lu.info == (0, 0) and lu.growth <= band.SPLIT_MAX_GROWTH:
                 self._split = lu
                 return
             del ab1, ab2, lu
