@@ -294,8 +294,8 @@ class SplitBandLU:
         # half's condition number, and the split's residual with them (tests/ocp/test_collocation.py; measured on a
         # band whose A1 is scaled towards singular: growth 1.7e7, 1.7e9, 1.7e11 gave residuals 5e-10, 3e-8, 3e-6 of
         # the right-hand side where a dense LU's were 1e-15). A nearly singular A does not: near the fold of the
-        # 1-mode feasible search (25 matrices, cond(A) ~ 3e13-2e14) the growth stayed 2e5-8e5 and the split's
-        # residuals 1e-9-2e-7, against the one piece's 4e-10-1e-9 on 18 of them and 9e1-3e2 on the other 7.
+        # 1-mode feasible search (37 matrices, cond(A) ~ 3e13-2e14) the growth stayed 1e5-8e5, and the split's
+        # residuals were 1e-9-7e-8 of the right-hand side against the one piece's 4e-10-3e-8, the solutions ~1e9.
         self.growth = max(float(np.linalg.norm(PB, 2)), float(np.linalg.norm(QC, 2)))
         self._reduced = lu_factor(reduced)
         self._reduced_t = None
