@@ -250,16 +250,16 @@ def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factoris
     for r, i in enumerate(range(K - 1 - kl, K)):
         ab[2 * kl + i - (K - 1), K - 1] = 1e-14 * col[r]
     near = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
-    assert near.info == (0, 0) and near.growth > band.SPLIT_MAX_GROWTH
+    assert near.info == (0, 0) and near.growth > band.SPLIT_MAX_GROWTH and not near.sound
     for r, i in enumerate(range(K - 1 - kl, K)):
         ab[2 * kl + i - (K - 1), K - 1] = col[r]
     fine = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
-    assert fine.info == (0, 0) and fine.growth < 1e3
+    assert fine.info == (0, 0) and fine.growth < 1e3 and fine.sound
 
     class Singular:
         def __init__(self, *args):
             self.info = (1, 0)
-            self.growth = 1.0
+            self.sound = False
 
     monkeypatch.setattr(band, "SplitBandLU", Singular)
     n, n_a, m = 4, 2, 200
@@ -305,7 +305,7 @@ def test_a_nearly_singular_matrix_with_sound_halves_is_split(monkeypatch):
     A = dense_of(ab)
     assert np.linalg.cond(A) > 1e11
     lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
-    assert lu.info == (0, 0) and lu.growth < 1e3 < band.SPLIT_MAX_GROWTH
+    assert lu.info == (0, 0) and lu.growth < 1e3 < band.SPLIT_MAX_GROWTH and lu.sound
     _, _, B, C = band.split_band(ab, kl, kl, K)
     tails = np.block([[np.eye(kl), lu._P @ B], [lu._Q @ C, np.eye(kl)]])
     assert np.linalg.cond(tails) > 1e11  # (the condition number of the tails' system, refused here until 2026-12-24)
@@ -315,7 +315,53 @@ def test_a_nearly_singular_matrix_with_sound_halves_is_split(monkeypatch):
     backward = np.linalg.norm(A @ x - b) / (np.linalg.norm(A, 2) * np.linalg.norm(x))
     backward_dense = np.linalg.norm(A @ x_dense - b) / (np.linalg.norm(A, 2) * np.linalg.norm(x_dense))
     assert backward < 1e-14 and backward_dense < 1e-14
-    assert np.linalg.norm(x - x_dense) / np.linalg.norm(x_dense) < 1e-15 * np.linalg.cond(A)
+    assert np.linalg.norm(x - x_dense) / np.linalg.norm(x_dense) < 1e-2  # (x's error bound: cond(A)·u ≈ 1e-2)
+
+
+def _band_of(A: np.ndarray, kl: int) -> np.ndarray:
+    """LAPACK band storage (2·kl + kl + 1 rows) of a dense matrix with kl sub- and super-diagonals."""
+    N = A.shape[0]
+    ab = np.zeros((3 * kl + 1, N), order="F")
+    for j in range(N):
+        for i in range(max(0, j - kl), min(N, j + kl + 1)):
+            ab[2 * kl + i - j, j] = A[i, j]
+    return ab
+
+
+def test_the_split_is_refused_where_only_its_transposed_solves_or_an_exactly_singular_whole_would_fail():
+    """Two more cases the split must not take. (1) The transposed solves' tails couple through ‖C·P‖ and ‖B·Q‖,
+    not ‖P·B‖ and ‖Q·C‖: with A1 = tridiag(1, 4, 1) singular to 1e-13 and B = 1e-6, P·B is 1e7 but C·P 1e13,
+    and Aᵀ·x = b solved through the split would be off by about 1e-4 (the dense LU's error 1e-9). (2) An exactly
+    singular A with sound halves (identities, coupled by 2 and 0.5) has a zero pivot in its tails' system: refused,
+    so that the one piece reports the singular matrix (dgbtrf's info) as before the split, instead of returning
+    inf."""
+    from scipy.linalg import lapack
+
+    from madl.ocp.indirect import band
+
+    if not band.available():
+        pytest.skip("no C compiler: the split's sweeps do not compile")
+    kl, K = 1, 10
+    A = np.diag(np.full(2 * K, 4.0)) + np.diag(np.ones(2 * K - 1), 1) + np.diag(np.ones(2 * K - 1), -1)
+    A1 = A[:K, :K]
+    A[K - 1, K - 1] = A1[K - 1, : K - 1] @ np.linalg.solve(A1[: K - 1, : K - 1], A1[: K - 1, K - 1]) + 1e-13
+    A[K - 1, K] = 1e-6
+    lu = band.SplitBandLU(*band.split_band(_band_of(A, kl), kl, kl, K), kl, kl)
+    _, _, B, C = band.split_band(_band_of(A, kl), kl, kl, K)
+    assert max(np.linalg.norm(lu._P @ B, 2), np.linalg.norm(lu._Q @ C, 2)) < band.SPLIT_MAX_GROWTH
+    assert np.linalg.norm(C @ lu._P, 2) > band.SPLIT_MAX_GROWTH
+    assert lu.growth > band.SPLIT_MAX_GROWTH and not lu.sound
+    x_true = np.random.default_rng(5).normal(size=2 * K)
+    b = A.T @ x_true
+    assert np.linalg.norm(lu.solve(b, trans="T") - x_true) > 1e-6 * np.linalg.norm(x_true)  # why it is refused
+    assert np.linalg.norm(np.linalg.solve(A.T, b) - x_true) < 1e-8 * np.linalg.norm(x_true)
+
+    N, K = 12, 6
+    A = np.eye(N)
+    A[K - 1, K], A[K, K - 1] = 2.0, 0.5  # det(I − (P·B)(Q·C)) = 1 − 2·0.5 = 0
+    singular = band.SplitBandLU(*band.split_band(_band_of(A, kl), kl, kl, K), kl, kl)
+    assert singular.info == (0, 0) and singular.growth <= 2.0 and not singular.sound
+    assert lapack.dgbtrf(_band_of(A, kl), kl, kl)[2] > 0  # the one piece's report
 
 
 def test_a_solve_frees_each_band_lu_before_it_builds_the_next(monkeypatch):

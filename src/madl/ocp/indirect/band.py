@@ -39,17 +39,20 @@ Measured (``python benchmarks/bench_band_lu.py``, in turn in one process): see d
 from __future__ import annotations
 
 import ctypes
+import warnings
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve, solve_triangular
+from scipy.linalg import LinAlgWarning, lu_factor, lu_solve, solve_triangular
 
 __all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS", "SPLIT_MAX_GROWTH"]
 
-# above this growth (SplitBandLU.growth) a half is taken as singular. The split's solves lose accuracy with it: the
-# residuals measured on a band with a nearly singular half were 2e-17-2e-16 of the growth (see where it is computed),
-# so about 1e-6 of the right-hand side here at worst. Newton's residual is evaluated exactly: a less accurate step
-# can cost an iteration, not change the answer
-SPLIT_MAX_GROWTH = 1e10
+# above this growth (SplitBandLU.growth) a half is taken as singular. The split's solves lose accuracy with it: on a
+# band with a nearly singular half the residuals were 7e-18-2e-16 of the growth times the right-hand side (see where
+# it is computed). On case 1's Newton matrices the growth was at most 2.7e8 (the 1-mode feasible search; 2.2e6 in the
+# damped 2-mode touch search). The split's step then differs from the one piece's by at most about 1e-7 of its norm
+# (measured 5e-9 at 2.7e8). Newton's residual is computed exactly, so a less accurate step costs iterations, not
+# the answer; the same holds for the corrector steps of the branch-following code (madl.ocp.indirect.branch)
+SPLIT_MAX_GROWTH = 1e9
 
 # the split from this many unknowns: every flexible mesh of case 1 (78,690 unknowns at one mode per link, where
 # it factorises in 0.044 s against 0.083 s); the rigid meshes (a few thousand) stay in one piece
@@ -276,6 +279,7 @@ class SplitBandLU:
         _both(first, second)
         self.info = tuple(infos)
         self.growth = np.inf
+        self.sound = False  # whether the split's solves can be used (else factorise A in one piece)
         if infos[0] or infos[1]:
             return
         # the corners of the inverses: P = (A1⁻¹)[-kl:, -ku:], Pf = (A2f⁻¹)[-ku:, -kl:] (Q = Pf reversed)
@@ -292,17 +296,25 @@ class SplitBandLU:
             reduced = np.block([[np.eye(kl), PB], [QC, np.eye(ku)]])
         if not np.all(np.isfinite(reduced)):  # a NaN in the matrix, or a pivot so small its corner overflows
             return  # (growth infinite, taken as singular: the one piece then gives what it gives)
-        # A nearly singular half shows in its corner of the inverse: the tails' system's coupling blocks grow as the
-        # half's condition number, and the split's residual with them (tests/ocp/test_collocation.py; measured on a
+        # A nearly singular half (where A is well conditioned) shows in its corner of the inverse: the tails' system's
+        # coupling blocks grow as the half's condition number, and the split's residual with them (tests/ocp/test_collocation.py; measured on a
         # band whose A1 is scaled towards singular: growth 1.7e7, 1.7e9, 1.7e11 gave residuals 5e-10, 3e-8, 3e-6 of
         # the right-hand side where a dense LU's were 1e-15). A nearly singular A does not: near the fold of the
         # 1-mode feasible search (37 matrices, cond(A) ~ 3e13-2e14) the growth stayed 1e5-8e5, and the split's
         # residuals were 1e-9-7e-8 of the right-hand side against the one piece's 4e-10-3e-8, the solutions ~1e9.
         # Later in that search 67 matrices had a growth of 1.0e8-2.7e8; on 20 of them the split's solutions were the
         # one piece's to 3e-10-5e-9 (residuals 5e-8-2e-6 of the right-hand side against 3e-9-1e-7).
-        self.growth = max(float(np.linalg.norm(PB, 2)), float(np.linalg.norm(QC, 2)))
-        self._reduced = lu_factor(reduced)
+        # The transposed solves' tails' system couples through PᵀCᵀ and QᵀBᵀ instead (norms ‖C·P‖ and ‖B·Q‖), which
+        # can be far larger than these when B or C is small: the growth is the largest of the four.
+        self.growth = max(float(np.linalg.norm(X, 2)) for X in (PB, QC, C @ P, B @ Q))
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", LinAlgWarning)
+            self._reduced = lu_factor(reduced, check_finite=False)
         self._reduced_t = None
+        # an exactly singular tails' system (A singular with sound halves) has a zero pivot: the one piece then
+        # reports the singular matrix as dgbtrf's info, as it did before the split
+        pivots = np.abs(np.diag(self._reduced[0]))
+        self.sound = bool(self.growth <= SPLIT_MAX_GROWTH and np.all(np.isfinite(pivots)) and np.min(pivots) > 0.0)
 
     def _upper_tail(self, ab: np.ndarray, t: int) -> np.ndarray:
         """U[n−t:, n−t:] of a factorised half (U[i, j] at row kl + ku + i − j of column j)."""

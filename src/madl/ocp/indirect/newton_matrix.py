@@ -187,7 +187,7 @@ class BandLU:
             started = time.perf_counter()
             lu = band.SplitBandLU(ab1, ab2, B, C, kl, ku)
             self.factor_s = split_s = time.perf_counter() - started
-            if lu.info == (0, 0) and lu.growth <= band.SPLIT_MAX_GROWTH:
+            if lu.sound:
                 self._split = lu
                 return
             del ab1, ab2, lu
