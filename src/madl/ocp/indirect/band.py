@@ -25,8 +25,9 @@ forward sweep's result in its tail, and a back sweep. The sweeps are a few lines
 
 The answer is the one-piece LU's to rounding (tests/ocp/test_collocation.py checks both against the
 assembled matrix). A1 and A2 are principal blocks of A: either may be singular, or nearly, where A is not; then
-``info`` (dgbtrf's) or ``growth`` (the larger of ‖P·B_blk‖ and ‖Q·C_blk‖, which grows with the half's
-condition number, above ``SPLIT_MAX_GROWTH``) says so, and :class:`~madl.ocp.indirect.newton_matrix.BandLU`
+``info`` (dgbtrf's) or ``growth`` (the largest of ‖P·B_blk‖ and ‖Q·C_blk‖, and ‖C_blk·P‖ and ‖B_blk·Q‖ of the
+transposed solves, which grows with the half's condition number, above ``SPLIT_MAX_GROWTH``) says so, ``sound``
+is then False, and :class:`~madl.ocp.indirect.newton_matrix.BandLU`
 factorises A in one piece instead. A nearly singular A with sound halves (near a fold of the solutions) is
 not such a case: its tails' system is then nearly singular too, but the one piece faces the same A. On case 1's Newton matrices the split's residuals are 2e-11 to 3e-9
 of the right-hand side's norm, the one piece's 4e-12 to 8e-9, the two solutions the same to 4e-11. Transposed solves (the σ_min estimate of
@@ -246,6 +247,8 @@ class SplitBandLU:
     ``ab1`` is A1 in LAPACK band storage (2·kl + ku + 1 rows, K columns), ``ab2`` A2's reversal A2f
     (N − K columns), ``B`` = A[K−ku:K, K:K+ku] and ``C`` = A[K:K+kl, K−kl:K] the coupling blocks, dense.
     ``info`` is the two dgbtrf's: where it is not (0, 0) a half is singular and nothing else is computed.
+    ``sound`` says whether the split's solves may be used: both halves factorised, the growth (module docstring)
+    at most ``SPLIT_MAX_GROWTH``, and no zero pivot in the tails' system (A exactly singular).
     :func:`split_band` makes the four from a whole band.
     """
 
