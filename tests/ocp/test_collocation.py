@@ -238,10 +238,7 @@ def test_a_singular_half_of_the_split_is_reported_and_the_newton_matrix_factoris
             ab[2 * kl + i - j, j] = rng.normal() + (5.0 if i == j else 0.0)
     for i in range(K - 1 - kl, K):
         ab[2 * kl + i - (K - 1), K - 1] = 0.0  # column K − 1 of A1 is zero: A1 singular, A (via C) not
-    dense = np.zeros((N, N))
-    for j in range(N):
-        for i in range(max(0, j - kl), min(N, j + kl + 1)):
-            dense[i, j] = ab[2 * kl + i - j, j]
+    dense = band._dense(ab, kl, kl, range(N), range(N))
     assert np.linalg.matrix_rank(dense) == N and np.linalg.matrix_rank(dense[:K, :K]) < K
     lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
     assert lu.info[0] > 0 and lu.info[1] == 0
@@ -284,13 +281,6 @@ def test_a_nearly_singular_matrix_with_sound_halves_is_split(monkeypatch):
     rng = np.random.default_rng(11)
     N, kl, K = 70, 5, 35  # kl odd: (P·B)(Q·C) has a real eigenvalue
 
-    def dense_of(ab):
-        A = np.zeros((N, N))
-        for j in range(N):
-            for i in range(max(0, j - kl), min(N, j + kl + 1)):
-                A[i, j] = ab[2 * kl + i - j, j]
-        return A
-
     ab = np.zeros((3 * kl + 1, N), order="F")
     for j in range(N):
         for i in range(max(0, j - kl), min(N, j + kl + 1)):
@@ -302,7 +292,7 @@ def test_a_nearly_singular_matrix_with_sound_halves_is_split(monkeypatch):
     for j in range(K - kl, K):  # C = A[K:K+kl, K−kl:K] scaled by 1/λ (1 − 1e-12): I − (P·B)(Q·C) then singular to 1e-12
         for i in range(K, min(K + kl, j + kl + 1)):
             ab[2 * kl + i - j, j] *= (1 - 1e-12) / lam
-    A = dense_of(ab)
+    A = band._dense(ab, kl, kl, range(N), range(N))
     assert np.linalg.cond(A) > 1e11
     lu = band.SplitBandLU(*band.split_band(ab, kl, kl, K), kl, kl)
     assert lu.info == (0, 0) and lu.growth < 1e3 < band.SPLIT_MAX_GROWTH and lu.sound

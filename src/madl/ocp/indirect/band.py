@@ -23,16 +23,16 @@ solve is, on each half and at once, a forward sweep, the tails' small system, a 
 forward sweep's result in its tail, and a back sweep. The sweeps are a few lines of C
 (:data:`_SWEEPS`, compiled once and cached like the model's functions); the factorisations are LAPACK's.
 
-The answer is the one-piece LU's to rounding (tests/ocp/test_collocation.py checks both against the
-assembled matrix). A1 and A2 are principal blocks of A: either may be singular, or nearly, where A is not; then
-``info`` (dgbtrf's) or ``growth`` (the largest of ‖P·B_blk‖ and ‖Q·C_blk‖, and ‖C_blk·P‖ and ‖B_blk·Q‖ of the
-transposed solves, which grows with the half's condition number, above ``SPLIT_MAX_GROWTH``) says so, ``sound``
-is then False, and :class:`~madl.ocp.indirect.newton_matrix.BandLU`
-factorises A in one piece instead. A nearly singular A with sound halves (near a fold of the solutions) is
-not such a case: its tails' system is then nearly singular too, but the one piece faces the same A. On case 1's Newton matrices the split's residuals are 2e-11 to 3e-9
-of the right-hand side's norm, the one piece's 4e-12 to 8e-9, the two solutions the same to 4e-11. Transposed solves (the σ_min estimate of
-:func:`madl.ocp.indirect.branch.smallest_singular_value`) use the same corners, with two dgbtrs half
-solves on each side.
+The answer is the one-piece LU's to rounding (tests/ocp/test_collocation.py checks both against the assembled
+matrix). A1 and A2 are principal blocks of A: either may be singular, or nearly, where A is not; then ``info``
+(dgbtrf's) or ``growth`` (the largest of ‖P·B_blk‖ and ‖Q·C_blk‖, and ‖C_blk·P‖ and ‖B_blk·Q‖ of the transposed
+solves, which grows with the half's condition number, above ``SPLIT_MAX_GROWTH``) says so, ``sound`` is then
+False, and :class:`~madl.ocp.indirect.newton_matrix.BandLU` factorises A in one piece instead. A nearly singular
+A with sound halves (near a fold of the solutions) is not such a case: its tails' system is then nearly singular
+too, but the one piece faces the same A. On case 1's Newton matrices the split's residuals are 2e-11 to 3e-9 of
+the right-hand side's norm, the one piece's 4e-12 to 8e-9, the two solutions the same to 4e-11. Transposed
+solves (the σ_min estimate of :func:`madl.ocp.indirect.branch.smallest_singular_value`) use the same corners,
+with two dgbtrs half solves on each side.
 
 Measured (``python benchmarks/bench_band_lu.py``, in turn in one process): see docs/optimal-control.md, *Speed*.
 """
@@ -50,9 +50,9 @@ __all__ = ["SplitBandLU", "split_band", "available", "SPLIT_MIN_UNKNOWNS", "SPLI
 # above this growth (SplitBandLU.growth) a half is taken as singular. The split's solves lose accuracy with it: on a
 # band with a nearly singular half the residuals were 7e-18-2e-16 of the growth times the right-hand side (see where
 # it is computed). On case 1's Newton matrices the growth was at most 2.7e8 (the 1-mode feasible search; 2.2e6 in the
-# damped 2-mode touch search). The split's step then differs from the one piece's by at most about 1e-7 of its norm
-# (measured 5e-9 at 2.7e8). Newton's residual is computed exactly, so a less accurate step costs iterations, not
-# the answer; the same holds for the corrector steps of the branch-following code (madl.ocp.indirect.branch)
+# damped 2-mode touch search), where the split's step was the one piece's to 5e-9 of its norm; at 1e9, if that grows
+# with the growth, about 2e-8 (an extrapolation). Newton's residual is computed exactly, so a less accurate step costs
+# iterations, not the answer; the same holds for the corrector steps of the branch-following code (branch.py)
 SPLIT_MAX_GROWTH = 1e9
 
 # the split from this many unknowns: every flexible mesh of case 1 (78,690 unknowns at one mode per link, where
@@ -300,7 +300,8 @@ class SplitBandLU:
         if not np.all(np.isfinite(reduced)):  # a NaN in the matrix, or a pivot so small its corner overflows
             return  # (growth infinite, taken as singular: the one piece then gives what it gives)
         # A nearly singular half (where A is well conditioned) shows in its corner of the inverse: the tails' system's
-        # coupling blocks grow as the half's condition number, and the split's residual with them (tests/ocp/test_collocation.py; measured on a
+        # coupling blocks grow as the half's condition number, and the split's residual with them
+        # (tests/ocp/test_collocation.py; measured on a
         # band whose A1 is scaled towards singular: growth 1.7e7, 1.7e9, 1.7e11 gave residuals 5e-10, 3e-8, 3e-6 of
         # the right-hand side where a dense LU's were 1e-15). A nearly singular A does not: near the fold of the
         # 1-mode feasible search (37 matrices, cond(A) ~ 3e13-2e14) the growth stayed 1e5-8e5, and the split's
