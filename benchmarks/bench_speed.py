@@ -18,10 +18,11 @@ speed varies between runs (:func:`reference_solve_s`). On the idle 2-core machin
 Both answers are replayed through the same forward simulation (CVODES) and the
 table shows the wall times, the ratio baseline/madl, both costs and both replay
 accuracies h = ½‖Φ(x_sim(tf))‖² (eq. 3.7). madl's figures are from a warm compile
-cache (the functions a solve compiles, compiled first, and one warm-up solve at another
-payload; the JSON's ``compiles_while_timed`` counts anything compiled after that, and the table says so
-when it is not 0); the compile row times an
-empty cache in a fresh process.
+cache (the functions a solve compiles, compiled first, their -O2 libraries waited for, and one warm-up
+solve at another payload; the JSON's ``compiles_while_timed`` counts anything compiled after that, and the
+table says so when it is not 0); the compile row times an
+empty cache in a fresh process: the -O1 compile a first solve waits for, and (``upgraded_s``, in the result
+column) when the background -O2 compiles that replace it had finished.
 
 Usage::
 
@@ -184,10 +185,15 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
         from madl.ocp.indirect import IndirectOptions
         from madl.ocp.solve import solve
 
+        from madl.codegen import wait_for_upgrades
+
         spec = _spec(link_model, modes)
         start = time.perf_counter()
         _compile_what_a_solve_compiles(spec)
         out["madl_s"] = time.perf_counter() - start
+        # what the first solve waits for is the -O1 compile above; the -O2 libraries follow in the background
+        # (madl.codegen), waited for here so that they do not share the cores with the next problem
+        out["upgraded_s"] = time.perf_counter() - start if wait_for_upgrades(1800.0) else float("nan")
         del solve, IndirectOptions
     else:
         from madl.ocp.indirect import IndirectOptions
@@ -198,8 +204,11 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
         # warm the compile cache (and the per-structure function caches) at another payload: what a solve compiles,
         # explicitly, and one solve. (The solve alone is not enough: undamped at two modes per link it fails at
         # 1.0 kg before its replay, and the first timed solve then compiled f with its Jacobian, 15-20 s of it)
+        from madl.codegen import wait_for_upgrades
+
         warm_spec = _spec(link_model, modes, payload=1.0, kelvin_voigt=beta)
         _compile_what_a_solve_compiles(warm_spec)
+        wait_for_upgrades(1800.0)  # a warm cache holds the -O2 libraries too (madl.codegen)
         solve(warm_spec, IndirectOptions(), raise_on_failure=False)
         reference_solve_s()  # (its functions loaded: the first timing is not a load)
         reference_before = reference_solve_s()
@@ -288,7 +297,7 @@ def main() -> None:
         elif "madl_kg" in r:
             result = f"{r['madl_kg'] or float('nan'):.3f} kg/{r['solves']} {r['status']}"
         else:
-            result = "compile"
+            result = f"-O2 after {_fmt(r.get('upgraded_s'), '{:.0f}')} s"
         b = r.get("baseline")
         peak = max(r["peak_rss_gb"], r["peak_rss_children_gb"])
         line = (f"{r['problem']:12} {r['madl_s']:9.2f} {_fmt(r.get('madl_in_reference_solves'), '{:.1f}'):>7} "

@@ -9,6 +9,13 @@ import pytest
 from madl.config.load import config_to_dict, load_config, parse_config
 
 
+@pytest.fixture(autouse=True)
+def _no_background_compiles(monkeypatch):
+    """Tests compile at -O1 only (the default's first compile, the same cache entries), so that no -O2 compile of
+    madl.codegen outlives the run or shares its cores; tests/unit/test_codegen.py unsets it to test that."""
+    monkeypatch.setenv("MADL_CFLAGS", "-O1")
+
+
 def paper_dict(modes: int = 1) -> dict:
     """The bundled paper-case1 config as a dict, with ``modes`` assumed modes per link."""
     data = copy.deepcopy(config_to_dict(load_config("paper-case1")))

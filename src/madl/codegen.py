@@ -7,10 +7,25 @@ under ``$MADL_CACHE_DIR`` (default ``~/.cache/madl``), keyed by a SHA-256 hash
 of the generated source and the compiler flags, so a second run (or another
 process) loads it in milliseconds.
 
+A large model function that a :class:`NativeFunction` calls (the TPBVP's, its
+C at least ``UPGRADE_MIN_BYTES``) is then compiled again with ``UPGRADE``
+(``-O2 -ffp-contract=off``) in the background: at the lowest CPU priority, in a process of its own that outlives this one, one
+compile at a time per cache directory (:func:`wait_for_upgrades`). Once that
+library is in the cache it is the one loaded, and a :class:`NativeFunction`
+that is already running switches to it at a call at least ``UPGRADE_POLL_S``
+after it last looked, after checking on that call's inputs that both
+libraries give the same outputs to the bit (else it stays, and marks the -O2
+library so that no process uses it). gcc without ``-ffast-math`` and without
+FMA contraction computes the same IEEE operations at both levels
+(``tests/unit/test_codegen.py`` checks it on the one-mode TPBVP Jacobian);
+only the time changes. The first solve waits for the quick ``-O1`` compile
+only.
+
 The user is told once per process, on stderr, when a compile is under way and
 when no C compiler was found (the uncompiled Function is used then). Set
 ``MADL_COMPILE=0`` to never compile, and ``MADL_CFLAGS`` (e.g. ``"-O2"``) to compile with other optimisation
-flags than ``-O1`` (:func:`optimisation_flags`; the cache keeps each set's libraries apart).
+flags than ``-O1`` (:func:`optimisation_flags`; the cache keeps each set's libraries apart). With
+``MADL_CFLAGS`` set, only those flags are used and nothing is compiled in the background.
 """
 
 from __future__ import annotations
@@ -32,7 +47,8 @@ from madl.errors import MadlError
 
 __all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled_with_jacobian", "native",
            "native_many", "NativeFunction",
-           "compile_source", "cache_dir", "compiler_available", "optimisation_flags", "CompileStats", "compile_stats"]
+           "compile_source", "cache_dir", "compiler_available", "optimisation_flags", "CompileStats", "compile_stats",
+           "wait_for_upgrades"]
 
 OPTIMISATION = ("-O1",)  # unless MADL_CFLAGS says otherwise (optimisation_flags)
 BUILD = ("-fPIC", "-shared")  # a shared library, whatever the optimisation
@@ -41,11 +57,26 @@ BUILD = ("-fPIC", "-shared")  # a shared library, whatever the optimisation
 # --flags="-O1,-O1 -fgcse,-O2"`, 2026-12-22): -O1 -fgcse evaluates it 0.85-0.91 times as long as -O1 and compiles it
 # 1.12 times as long, -O2 0.61-0.86 and 1.56-1.68; the outputs the same to the bit. At -O1 -fgcse the first compile
 # of the two-mode model took 67 s against 58 s at -O1 (`bench_speed.py --only compile-2`, over the 60 s target),
-# so -O1 stays the default and a long study can ask for more with MADL_CFLAGS.
+# so -O1 is the first compile (what a first solve waits for), and -O2 the background one that replaces it
+# (compile_source). On the whole damped two-mode touch search, -O2 took 0.83-0.89 of -O1's time, run in turn
+# (`bench_speed.py --only touch-2-kv`, MADL_CFLAGS="-O2" against unset, 2026-12-24; docs/optimal-control.md, *Speed*)
+# -ffp-contract=off: gcc fuses a·b + c into an FMA only from -O2 on (-fexpensive-optimizations), and only where the
+# target has FMA (not baseline x86-64; aarch64 does); without it the two levels compute the same IEEE operations
+UPGRADE = ("-O2", "-ffp-contract=off")
+UPGRADE_NICE = 19  # the background compile's niceness: it takes only what the solves leave
+# the C of a NativeFunction's model function at least this long is compiled again with UPGRADE: paper case 1's TPBVP
+# Jacobian, 0.68 MB at one mode per link and 1.7 MB at two (its -O2 compile about a minute). The rigid model's, 0.18
+# MB, solves in 0.16 s and is left at -O1, as are the many small models of the tests. The libraries CasADi loads
+# (f with its Jacobian for CVODES, 3.2 MB at two modes: its -O2 compile took over 2 min of one core at 1.7 GB;
+# f with its derivatives for IPOPT) are not upgraded: the replay was 8 % of the two-mode touch search's time
+UPGRADE_MIN_BYTES = 300_000
 THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
 # a batch of points is split between threads when one thread would take longer than this (measured, paper case 1:
 # the 1-mode TPBVP right-hand side, 5 ms a batch, is slower on two threads; the 2-mode one, 58 ms, 1.5x faster)
 PARALLEL_BATCH_S = 0.01
+UPGRADE_POLL_S = 2.0  # how often a running NativeFunction looks for its -O2 library
+# beside an -O2 library that will not be used: its compile failed (gcc's message), or it gave other numbers
+UPGRADE_MARKERS = (".failed", ".mismatch")
 
 
 class CompileStats:
@@ -60,6 +91,10 @@ class CompileStats:
 
 
 compile_stats = CompileStats()
+# the background compiles this process started: the -O2 library's path -> its process
+_upgrades: dict[Path, subprocess.Popen] = {}
+# an -O1 library -> the -O2 library that will replace it (NativeFunction switches when it exists)
+_upgrade_of: dict[Path, Path] = {}
 _loaded: dict[str, ca.Function] = {}
 # the same Function object asked again: no source to regenerate and hash (that alone took 1.4 s per replay of
 # the one-mode model); the entry keeps the Function alive so that its id is not reused
@@ -118,11 +153,14 @@ def tell_uncompiled() -> None:
         _tell(f"{reason}: running CasADi functions uncompiled (slower)")
 
 
-def compile_source(name: str, source: bytes, optimisation: tuple[str, ...] | None = None) -> Path | None:
+def compile_source(name: str, source: bytes, optimisation: tuple[str, ...] | None = None, *,
+                   upgrade: bool = False) -> Path | None:
     """Compile C ``source`` into a cached shared library; None when no compiler exists.
 
     ``optimisation``: the flags of a small hand-written source (its compile is not announced, and it takes a
-    fraction of a second); None: :func:`optimisation_flags`, the model functions'.
+    fraction of a second); None: :func:`optimisation_flags`, the model functions'. ``upgrade``: a model
+    function that a :class:`NativeFunction` will call, compiled again with UPGRADE in the background when its
+    source is large (see the module's docstring); its -O2 library, once cached, is the one returned.
     The cache key is a hash of the source, the flags and CasADi's version.
     """
     cc = compiler_available()
@@ -130,17 +168,32 @@ def compile_source(name: str, source: bytes, optimisation: tuple[str, ...] | Non
         tell_uncompiled()
         return None
     announce = optimisation is None
+    if upgrade and announce and not os.environ.get("MADL_CFLAGS", "").strip() and len(source) >= UPGRADE_MIN_BYTES:
+        tuned = _library_path(name, source, (*UPGRADE, *BUILD))
+    else:
+        tuned = None
+    if tuned is not None:
+        if _upgrade_refused(tuned):
+            tuned = None
+        elif tuned.exists():
+            compile_stats.cache_hits += 1
+            return tuned
     optimisation = optimisation_flags() if optimisation is None else optimisation
-    flags = (*optimisation, *BUILD)
-    key = hashlib.sha256(source + " ".join(flags).encode() + ca.__version__.encode()).hexdigest()[:20]
-    target = cache_dir() / f"{name}_{key}.so"
+    target = _library_path(name, source, (*optimisation, *BUILD))
+    if tuned is not None:
+        _upgrade_of[target] = tuned
     if target.exists():
         compile_stats.cache_hits += 1
+        if tuned is not None:
+            _upgrade_later(cc, source, tuned)
         return target
+    flags = (*optimisation, *BUILD)
     target.parent.mkdir(parents=True, exist_ok=True)
     if announce and not compile_stats.told_compiling:
         compile_stats.told_compiling = True
-        _tell(f"compiling model functions with {Path(cc).name} {' '.join(optimisation)} (once; cached in {target.parent})")
+        later = f", then {' '.join(UPGRADE)} in the background" if tuned is not None else ""
+        _tell(f"compiling model functions with {Path(cc).name} {' '.join(optimisation)}{later} (once; cached in "
+              f"{target.parent})")
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         source_path = Path(tmp) / f"{name}.c"
@@ -154,7 +207,71 @@ def compile_source(name: str, source: bytes, optimisation: tuple[str, ...] | Non
         os.replace(staged, target)  # atomic: a parallel process never loads half a library
     compile_stats.compiled += 1
     compile_stats.compile_time_s += time.perf_counter() - start
+    if tuned is not None:
+        _upgrade_later(cc, source, tuned)
     return target
+
+
+def _library_path(name: str, source: bytes, flags: tuple[str, ...]) -> Path:
+    """Where the library of ``source`` compiled with ``flags`` is cached (a hash of both and of CasADi's version)."""
+    key = hashlib.sha256(source + " ".join(flags).encode() + ca.__version__.encode()).hexdigest()[:20]
+    return cache_dir() / f"{name}_{key}.so"
+
+
+def _upgrade_refused(target: Path) -> bool:
+    """``target`` (an -O2 library) is not to be compiled or used: a marker of UPGRADE_MARKERS lies beside it."""
+    return any(target.with_suffix(m).exists() for m in UPGRADE_MARKERS)
+
+
+def _upgrade_later(cc: str, source: bytes, target: Path) -> None:
+    """Compile ``source`` into ``target`` with UPGRADE in a background process (see the module's docstring).
+
+    Started once per process and library. The process (:mod:`madl._upgrade`, run by its path: it needs only the
+    standard library) takes the cache directory's upgrade lock first, so the upgrades of one cache run one after
+    another, and one another process has made meanwhile is skipped. A compile that gcc refused leaves
+    ``target.with_suffix(".failed")`` (its message) and is not tried again. Nothing here may fail the -O1
+    library's caller: a cache that cannot take the source, or a process that cannot start, means no upgrade.
+    """
+    for path, proc in list(_upgrades.items()):  # reap the ended ones (no zombies while this process lives)
+        if proc.pid_owner == os.getpid():
+            proc.poll()
+    if target in _upgrades or target.exists() or _upgrade_refused(target):
+        return
+    try:
+        import fcntl  # noqa: F401  (POSIX: the lock the background process takes)
+    except ImportError:
+        return
+    try:
+        pending = target.parent / "upgrades"
+        pending.mkdir(parents=True, exist_ok=True)
+        fd, source_path = tempfile.mkstemp(suffix=".c", prefix=f"{target.stem}.", dir=pending)
+        with os.fdopen(fd, "wb") as out:
+            out.write(source)
+        proc = subprocess.Popen(
+            [sys.executable, str(Path(__file__).with_name("_upgrade.py")), cc, source_path, str(target),
+             str(UPGRADE_NICE), *UPGRADE, *BUILD],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    except OSError:
+        return
+    proc.pid_owner = os.getpid()  # a forked child inherits the dict, not the process: it does not wait for it
+    _upgrades[target] = proc
+
+
+def wait_for_upgrades(timeout_s: float | None = None) -> bool:
+    """Wait until this process's background compiles have ended; True when all have, each with its library.
+
+    False when ``timeout_s`` ran out first, or a compile ended without its library (its ``.failed`` says why)."""
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    for target, proc in list(_upgrades.items()):
+        if getattr(proc, "pid_owner", None) != os.getpid():
+            continue
+        try:
+            proc.wait(None if deadline is None else max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            return False
+        if not target.exists():
+            return False
+    return True
 
 
 def _source(fn: ca.Function, *more: ca.Function) -> bytes:
@@ -220,9 +337,10 @@ class NativeFunction:
 
     def __init__(self, fn: ca.Function, library: Path, parallel: bool | None = None):
         self.name = fn.name()
-        self._lib = ctypes.CDLL(str(library))
-        self._fn = getattr(self._lib, self.name)
-        self._fn.restype = ctypes.c_int
+        self._load(library)
+        # the -O2 library that will replace this one (compile_source), looked for at most every UPGRADE_POLL_S
+        self._upgrade = _upgrade_of.get(library)
+        self._upgrade_check = time.monotonic()
         int_t = {4: ctypes.c_int32, 8: ctypes.c_int64}[self._lib[f"{self.name}_casadi_int_size"]()]
         sizes = [int_t() for _ in range(4)]
         work = getattr(self._lib, f"{self.name}_work")
@@ -240,15 +358,57 @@ class NativeFunction:
         self._keep = []
         self._scratches: list = []
         self._point_s: float | None = None  # seconds per point of one thread, measured
-        self._columns = getattr(self._lib, f"{self.name}_columns")
-        self._columns.restype = ctypes.c_int
+
+    def _load(self, library: Path) -> None:
+        """Call ``library``'s function from now on (the same source, so the same work sizes and outputs)."""
+        lib = ctypes.CDLL(str(library))
+        fn = getattr(lib, self.name)
+        fn.restype = ctypes.c_int
+        columns = getattr(lib, f"{self.name}_columns")
+        columns.restype = ctypes.c_int
         ll = ctypes.c_longlong
-        self._columns.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ll, ll, ll, ll,
-                                  ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        columns.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ll, ll, ll, ll,
+                            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        self._lib, self._fn, self._columns, self.library = lib, fn, columns, library
+
+    def _upgrade_ready(self) -> bool:
+        """The -O2 library is in the cache now (looked for at most every UPGRADE_POLL_S); one that will not be
+        used ends the looking."""
+        now = time.monotonic()
+        if self._upgrade is None or now < self._upgrade_check:
+            return False
+        self._upgrade_check = now + UPGRADE_POLL_S
+        if _upgrade_refused(self._upgrade):
+            self._upgrade = None
+            return False
+        return self._upgrade.exists()
+
+    def _switch(self, check) -> None:
+        """Call the -O2 library from now on if ``check(old, new)`` — the same outputs from both on this call's
+        inputs — holds; else leave it, marked ``.mismatch`` so that no process loads it (reproducibility: a run's
+        numbers must not depend on when the background compile ended)."""
+        old = (self._lib, self._fn, self._columns, self.library)
+        upgrade, self._upgrade = self._upgrade, None
+        self._load(upgrade)
+        new = (self._lib, self._fn, self._columns, self.library)
+        if not check(old, new):
+            self._lib, self._fn, self._columns, self.library = old
+            upgrade.with_suffix(".mismatch").write_text(f"{self.name}: other outputs than {old[3].name}\n")
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if len(inputs) != len(self._in_shapes):
             raise MadlError(f"{self.name}: {len(inputs)} inputs given, {len(self._in_shapes)} expected")
+        if self._upgrade_ready():
+            def same(old, new):
+                self._fn = old[1]
+                before = self._call_now(inputs)
+                self._fn = new[1]
+                return all(np.array_equal(a, b, equal_nan=True) for a, b in zip(before, self._call_now(inputs)))
+
+            self._switch(same)
+        return self._call_now(inputs)
+
+    def _call_now(self, inputs) -> list[np.ndarray]:
         self._keep = [np.asfortranarray(a, dtype=float) for a in inputs]
         for i, a in enumerate(self._keep):
             if a.size != self._in_shapes[i][0] * self._in_shapes[i][1]:
@@ -277,6 +437,17 @@ class NativeFunction:
             rows = self._in_shapes[i][0] * self._in_shapes[i][1]
             if (a.ndim == 2 and a.shape != (rows, m)) or (a.ndim == 1 and a.size != rows):
                 raise MadlError(f"{self.name}: input {i} has shape {a.shape}, expected ({rows}, {m}) or ({rows},)")
+        if self._upgrade_ready():
+            def same(old, new):
+                self._columns = old[2]
+                before = self._columns_now(arrays, m)
+                self._columns = new[2]
+                return all(np.array_equal(a, b, equal_nan=True) for a, b in zip(before, self._columns_now(arrays, m)))
+
+            self._switch(same)
+        return self._columns_now(arrays, m)
+
+    def _columns_now(self, arrays: list[np.ndarray], m: int) -> list[np.ndarray]:
         outs = [np.zeros((shape[0] * shape[1], m), order="F") for shape in self._out_shapes]
         n_in, n_out = len(arrays), len(outs)
         in_base = (ctypes.c_void_p * n_in)(*[a.ctypes.data for a in arrays])
@@ -400,7 +571,7 @@ def native_many(fns: list[ca.Function], parallel: list[bool | None] | None = Non
     todo = [k for k, memo in enumerate(memos) if memo not in _loaded]
     if todo:
         with ThreadPoolExecutor(max_workers=max(1, min(len(todo), THREADS))) as pool:
-            libraries = list(pool.map(lambda k: compile_source(dense[k].name(), sources[k]), todo))
+            libraries = list(pool.map(lambda k: compile_source(dense[k].name(), sources[k], upgrade=True), todo))
         for k, library in zip(todo, libraries):
             _loaded[memos[k]] = NativeFunction(dense[k], library, parallel[k])
     for fn, memo in zip(fns, memos):

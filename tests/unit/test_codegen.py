@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from madl import codegen
 
@@ -129,3 +130,130 @@ def test_madl_cflags_that_are_not_compiler_options_are_refused_by_name(monkeypat
     monkeypatch.setenv("MADL_CFLAGS", "-O2 fast")
     with pytest.raises(MadlError, match=r"MADL_CFLAGS = '-O2 fast': 'fast' is not a compiler option"):
         codegen.optimisation_flags()
+
+
+@pytest.fixture
+def upgrades(tmp_path, monkeypatch):
+    """A private cache, the default flags (no MADL_CFLAGS), and a fresh process state: no library loaded, no
+    upgrade known; every model function counts as large, the background compile runs at normal priority and
+    is looked for at every call. ``restart()`` forgets the loaded libraries, as a new process would. At the end
+    every background compile still running is stopped."""
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("MADL_CFLAGS", raising=False)
+    started = {}
+    monkeypatch.setattr(codegen, "_upgrades", started)
+    monkeypatch.setattr(codegen, "_upgrade_of", {})
+    monkeypatch.setattr(codegen, "UPGRADE_MIN_BYTES", 0)
+    monkeypatch.setattr(codegen, "UPGRADE_POLL_S", 0.0)
+    monkeypatch.setattr(codegen, "UPGRADE_NICE", 0)
+
+    def restart():
+        monkeypatch.setattr(codegen, "_loaded", {})
+        monkeypatch.setattr(codegen, "_by_identity", {})
+        codegen._upgrades.clear()
+
+    restart()
+    yield restart
+    for proc in [*started.values(), *codegen._upgrades.values()]:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_a_large_function_runs_at_O1_at_once_and_switches_to_its_O2_library_once_that_is_compiled(tmp_path,
+                                                                                              upgrades):
+    fn = _fn("cg_upgrade")
+    rng = np.random.default_rng(2)
+    X, y = rng.standard_normal((3, 200)), rng.standard_normal(2)
+    nat = codegen.native(fn, parallel=False)
+    first = nat.library
+    assert first.exists()
+    assert codegen._upgrade_of[first] in codegen._upgrades  # its -O2 compile was started
+    before = [o.copy() for o in nat.columns(X, y)]
+    assert codegen.wait_for_upgrades(120.0)
+    tuned = codegen._upgrade_of[first]
+    assert tuned.exists() and tuned != first
+    assert not list((tmp_path / "upgrades").glob("*.c"))  # the background compile's source is gone
+    after = nat.columns(X, y)  # the running function switched libraries
+    assert nat.library == tuned
+    for a, b in zip(after, before):
+        assert np.array_equal(a, b)  # the same numbers to the bit
+    # a later process loads the -O2 library straight away and starts no compile
+    upgrades()
+    assert codegen.native(_fn("cg_upgrade"), parallel=False).library == tuned
+    assert codegen._upgrades == {}
+
+
+def test_small_functions_and_madl_cflags_compile_nothing_in_the_background(tmp_path, monkeypatch, upgrades):
+    monkeypatch.setattr(codegen, "UPGRADE_MIN_BYTES", 10**9)
+    codegen.native(_fn("cg_small"))
+    assert codegen._upgrades == {}
+    monkeypatch.setattr(codegen, "UPGRADE_MIN_BYTES", 0)
+    monkeypatch.setenv("MADL_CFLAGS", "-O1")
+    codegen.native(_fn("cg_flagged"))
+    assert codegen._upgrades == {}
+    assert len(list(tmp_path.glob("cg_flagged_*.so"))) == 1
+
+
+def test_a_background_compile_that_fails_keeps_the_O1_library_and_is_not_tried_again(monkeypatch, upgrades):
+    monkeypatch.setattr(codegen, "UPGRADE", ("-O2", "-fno-such-option-madl"))
+    fn = _fn("cg_badflag")
+    nat = codegen.native(fn, parallel=False)
+    assert not codegen.wait_for_upgrades(120.0)  # it ended, without its library
+    assert all(proc.poll() is not None for proc in codegen._upgrades.values())
+    tuned = codegen._upgrade_of[nat.library]
+    assert not tuned.exists()
+    assert "no-such-option-madl" in tuned.with_suffix(".failed").read_text()
+    x, y = np.array([0.3, -0.2, 1.1]), np.array([0.7, -1.5])
+    np.testing.assert_allclose(nat(x, y)[0].ravel(), np.array(fn(x, y)[0]).ravel(), rtol=1e-14)
+    assert nat._upgrade is None  # it stopped looking
+    upgrades()
+    assert codegen.native(_fn("cg_badflag"), parallel=False).library == nat.library
+    assert codegen._upgrades == {}
+
+
+def test_an_O2_library_with_other_numbers_is_not_switched_to_and_not_loaded_again(monkeypatch, upgrades):
+    """The check before the switch: here the -O2 library is built from another function (sin(x)·y0 + 2·y1
+    instead of + y1) under the right name, as a library that computed differently would be."""
+    fn = _fn("cg_mismatch")
+    nat = codegen.native(fn, parallel=False)
+    tuned = codegen._upgrade_of[nat.library]
+    assert codegen.wait_for_upgrades(120.0) and tuned.exists()
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
+    other = ca.Function("cg_mismatch", [x, y], [ca.sin(x) * y[0] + 2 * y[1], ca.jacobian(ca.sin(x) * y[0], x)])
+    dense = codegen._dense_outputs(other)
+    wrong = codegen.compile_source("cg_other", codegen._source(dense) + codegen._columns_source("cg_mismatch"),
+                                   optimisation=("-O1",))
+    tuned.write_bytes(wrong.read_bytes())
+    X, yv = np.random.default_rng(3).standard_normal((3, 20)), np.array([0.5, 1.0])
+    out = nat.columns(X, yv)[0]
+    assert nat.library != tuned and tuned.with_suffix(".mismatch").exists()
+    np.testing.assert_allclose(out, np.sin(X) * 0.5 + 1.0, rtol=1e-14)  # the -O1 library's numbers
+    upgrades()
+    assert codegen.native(_fn("cg_mismatch"), parallel=False).library == nat.library
+    assert codegen._upgrades == {}
+
+
+def test_the_O2_library_of_the_one_mode_tpbvp_jacobian_gives_the_O1_numbers_to_the_bit(tmp_path, monkeypatch):
+    """Why the switch may happen mid-search: the iterates, and so the answers, do not depend on which library ran.
+
+    Both libraries of the real function a Newton matrix evaluates most (nonlinear links, one mode per link,
+    bounded), at points around the start state with random costates."""
+    from madl.ocp.indirect import tpbvp_functions
+    from tests.ocp.problems import paper_spec
+
+    monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
+    spec = paper_spec("nonlinear", modes=1, bounds=True)
+    fns = tpbvp_functions(spec, bounded=True, compile=False)
+    dense = codegen._dense_outputs(fns.ode_jac)
+    source = codegen._source(dense) + codegen._columns_source(dense.name())
+    assert len(source) >= codegen.UPGRADE_MIN_BYTES  # it is one the background compile upgrades
+    libs = [codegen.compile_source("tpbvp_jac", source, optimisation=flags) for flags in (("-O1",), codegen.UPGRADE)]
+    assert libs[0] != libs[1]
+    nx = spec.layout.nx
+    rng = np.random.default_rng(5)
+    Y = np.vstack([spec.x0[:, None] + 0.1 * rng.standard_normal((nx, 400)), rng.standard_normal((nx, 400))])
+    p, s = np.asarray(spec.p, dtype=float), np.array([0.1])
+    o1, o2 = (codegen.NativeFunction(dense, lib, parallel=False).columns(Y, p, s)[0] for lib in libs)
+    assert np.all(np.isfinite(o1)) and np.max(np.abs(o1)) > 0
+    assert np.array_equal(o1, o2)
