@@ -9,8 +9,9 @@ process) loads it in milliseconds.
 
 A large model function that a :class:`NativeFunction` calls (the TPBVP's, its
 C at least ``UPGRADE_MIN_BYTES``) is then compiled again with ``UPGRADE``
-(``-O2 -ffp-contract=off``) in the background: at the lowest CPU priority, in a process of its own that outlives this one, one
-compile at a time per cache directory (:func:`wait_for_upgrades`). Once that
+(``-O2 -ffp-contract=off``) in the background: at the lowest CPU priority, in
+a process of its own that outlives this one, one compile at a time per cache
+directory (:func:`wait_for_upgrades`). Once that
 library is in the cache it is the one loaded, and a :class:`NativeFunction`
 that is already running switches to it at a call at least ``UPGRADE_POLL_S``
 after it last looked, after checking on that call's inputs that both
@@ -64,11 +65,11 @@ BUILD = ("-fPIC", "-shared")  # a shared library, whatever the optimisation
 # target has FMA (not baseline x86-64; aarch64 does); without it the two levels compute the same IEEE operations
 UPGRADE = ("-O2", "-ffp-contract=off")
 UPGRADE_NICE = 19  # the background compile's niceness: it takes only what the solves leave
-# the C of a NativeFunction's model function at least this long is compiled again with UPGRADE: paper case 1's TPBVP
-# Jacobian, 0.68 MB at one mode per link and 1.7 MB at two (its -O2 compile about a minute). The rigid model's, 0.18
-# MB, solves in 0.16 s and is left at -O1, as are the many small models of the tests. The libraries CasADi loads
-# (f with its Jacobian for CVODES, 3.2 MB at two modes: its -O2 compile took over 2 min of one core at 1.7 GB;
-# f with its derivatives for IPOPT) are not upgraded: the replay was 8 % of the two-mode touch search's time
+# the C of a NativeFunction's model function at least this long is compiled again with UPGRADE: paper case 1's
+# TPBVP Jacobian, 0.68 MB at one mode per link and 1.7 MB at two (its -O2 compile 40 s, 1.6 times -O1's). The
+# rigid model's, 0.18 MB, solves in 0.16 s and stays at -O1, as do the many small models of the tests. The
+# libraries CasADi loads (f with its Jacobian for CVODES, 3.2 MB at two modes: its -O2 compile took over 2 min of
+# one core at 1.7 GB; f with its derivatives for IPOPT) are not upgraded: the replay is 8 % of a two-mode search
 UPGRADE_MIN_BYTES = 300_000
 THREADS = max(1, int(os.environ.get("MADL_THREADS", os.cpu_count() or 1)))  # for NativeFunction.columns
 # a batch of points is split between threads when one thread would take longer than this (measured, paper case 1:
