@@ -19,6 +19,8 @@ import time
 from pathlib import Path
 
 STALE_S = 86_400.0  # a pending source or partial library this old belongs to a compile that was killed
+# gcc's words for a compile the system stopped (memory, disk), not refused: tried again by a later process
+TRANSIENT = ("Killed signal", "No space left", "virtual memory exhausted", "out of memory")
 
 
 def main(argv: list[str]) -> int:
@@ -35,7 +37,7 @@ def main(argv: list[str]) -> int:
             proc = subprocess.run([cc, *flags, str(source), "-o", partial, "-lm"], capture_output=True, text=True)
             if proc.returncode != 0:
                 os.unlink(partial)
-                if "Killed signal" not in proc.stderr and "No space left" not in proc.stderr:
+                if not any(why in proc.stderr for why in TRANSIENT):
                     target.with_suffix(".failed").write_text(proc.stderr[-2000:])
                 return 1
             os.chmod(partial, 0o644)

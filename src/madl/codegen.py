@@ -390,11 +390,24 @@ class NativeFunction:
         numbers must not depend on when the background compile ended)."""
         old = (self._lib, self._fn, self._columns, self.library)
         upgrade, self._upgrade = self._upgrade, None
-        self._load(upgrade)
-        new = (self._lib, self._fn, self._columns, self.library)
-        if not check(old, new):
+        try:
+            self._load(upgrade)
+        except (OSError, AttributeError):  # a library that does not load: the -O1 one goes on, and no more looking
             self._lib, self._fn, self._columns, self.library = old
-            upgrade.with_suffix(".mismatch").write_text(f"{self.name}: other outputs than {old[3].name}\n")
+            return
+        new = (self._lib, self._fn, self._columns, self.library)
+        try:
+            same = check(old, new)
+        except BaseException:  # the call itself failed (bad input, an interrupt): as before, and look again later
+            self._lib, self._fn, self._columns, self.library = old
+            self._upgrade = upgrade
+            raise
+        if not same:
+            self._lib, self._fn, self._columns, self.library = old
+            try:
+                upgrade.with_suffix(".mismatch").write_text(f"{self.name}: other outputs than {old[3].name}\n")
+            except OSError:
+                pass
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if len(inputs) != len(self._in_shapes):

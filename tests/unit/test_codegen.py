@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import signal
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -140,23 +143,25 @@ def upgrades(tmp_path, monkeypatch):
     every background compile still running is stopped."""
     monkeypatch.setenv("MADL_CACHE_DIR", str(tmp_path))
     monkeypatch.delenv("MADL_CFLAGS", raising=False)
-    started = {}
-    monkeypatch.setattr(codegen, "_upgrades", started)
+    monkeypatch.setattr(codegen, "_upgrades", {})
     monkeypatch.setattr(codegen, "_upgrade_of", {})
     monkeypatch.setattr(codegen, "UPGRADE_MIN_BYTES", 0)
     monkeypatch.setattr(codegen, "UPGRADE_POLL_S", 0.0)
     monkeypatch.setattr(codegen, "UPGRADE_NICE", 0)
 
+    every = []
+
     def restart():
         monkeypatch.setattr(codegen, "_loaded", {})
         monkeypatch.setattr(codegen, "_by_identity", {})
+        every.extend(codegen._upgrades.values())
         codegen._upgrades.clear()
 
     restart()
     yield restart
-    for proc in [*started.values(), *codegen._upgrades.values()]:
+    for proc in [*every, *codegen._upgrades.values()]:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)  # its own session: the process group holds gcc too
             proc.wait()
 
 
@@ -257,3 +262,19 @@ def test_the_O2_library_of_the_one_mode_tpbvp_jacobian_gives_the_O1_numbers_to_t
     o1, o2 = (codegen.NativeFunction(dense, lib, parallel=False).columns(Y, p, s)[0] for lib in libs)
     assert np.all(np.isfinite(o1)) and np.max(np.abs(o1)) > 0
     assert np.array_equal(o1, o2)
+
+
+def test_the_per_point_call_switches_too_and_a_failing_call_leaves_the_O1_library_in_place(upgrades):
+    fn = _fn("cg_point")
+    nat = codegen.native(fn, parallel=False)
+    first = nat.library
+    assert codegen.wait_for_upgrades(120.0)
+    x, y = np.array([0.3, -0.2, 1.1]), np.array([0.7, -1.5])
+    from madl.errors import MadlError
+
+    with pytest.raises(MadlError, match="input 0 has 2 entries"):
+        nat(np.ones(2), y)  # the check's own call fails: nothing switched, and it looks again
+    assert nat.library == first and nat._upgrade is not None
+    out = nat(x, y)
+    assert nat.library == codegen._upgrade_of[first]
+    np.testing.assert_allclose(out[0].ravel(), np.array(fn(x, y)[0]).ravel(), rtol=1e-14)
