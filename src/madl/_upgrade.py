@@ -10,7 +10,6 @@ for memory) leaves nothing, and a later process tries again.
 
 from __future__ import annotations
 
-import fcntl
 import os
 import subprocess
 import sys
@@ -24,6 +23,8 @@ TRANSIENT = ("Killed signal", "No space left", "virtual memory exhausted", "out 
 
 
 def main(argv: list[str]) -> int:
+    import fcntl  # (POSIX; madl.codegen imports this module for compile_library on any system)
+
     cc, source, target, nice, flags = argv[0], Path(argv[1]), Path(argv[2]), int(argv[3]), argv[4:]
     os.nice(nice)
     try:
@@ -32,19 +33,29 @@ def main(argv: list[str]) -> int:
             _sweep(target.parent)
             if target.exists() or any(target.with_suffix(m).exists() for m in (".failed", ".mismatch")):
                 return 0
-            fd, partial = tempfile.mkstemp(suffix=".part", prefix=f"{target.stem}.", dir=target.parent)
-            os.close(fd)
-            proc = subprocess.run([cc, *flags, str(source), "-o", partial, "-lm"], capture_output=True, text=True)
+            proc = compile_library(cc, flags, source, target)
             if proc.returncode != 0:
-                os.unlink(partial)
                 if not any(why in proc.stderr for why in TRANSIENT):
                     target.with_suffix(".failed").write_text(proc.stderr[-2000:])
                 return 1
-            os.chmod(partial, 0o644)
-            os.replace(partial, target)  # atomic: a process never loads half a library
             return 0
     finally:
         source.unlink(missing_ok=True)
+
+
+def compile_library(cc: str, flags, source: Path, target: Path) -> subprocess.CompletedProcess:
+    """``cc flags source -o target -lm``, the library put in place at once when it is whole (also the -O1 compile of
+    :func:`madl.codegen.compile_source`): built beside ``target`` under a unique name, then renamed, so that a
+    parallel process never loads half a library. Returns gcc's run; on failure ``target`` is untouched."""
+    fd, partial = tempfile.mkstemp(suffix=".part", prefix=f"{target.stem}.", dir=target.parent)
+    os.close(fd)
+    proc = subprocess.run([cc, *flags, str(source), "-o", partial, "-lm"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        os.unlink(partial)
+        return proc
+    os.chmod(partial, 0o644)
+    os.replace(partial, target)
+    return proc
 
 
 def _sweep(cache: Path) -> None:

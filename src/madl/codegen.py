@@ -44,6 +44,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from madl._upgrade import compile_library
 from madl.errors import MadlError
 
 __all__ = ["tell_uncompiled", "compiled", "compiled_with_derivatives", "compiled_with_jacobian", "native",
@@ -199,13 +200,9 @@ def compile_source(name: str, source: bytes, optimisation: tuple[str, ...] | Non
     with tempfile.TemporaryDirectory() as tmp:
         source_path = Path(tmp) / f"{name}.c"
         source_path.write_bytes(source)
-        partial = Path(tmp) / target.name
-        proc = subprocess.run([cc, *flags, str(source_path), "-o", str(partial), "-lm"], capture_output=True, text=True)
+        proc = compile_library(cc, flags, source_path, target)
         if proc.returncode != 0:
             raise MadlError(f"compiling {name} failed ({cc}): {proc.stderr.strip()[:500]}")
-        staged = target.with_suffix(f".{os.getpid()}.tmp")
-        shutil.copyfile(partial, staged)
-        os.replace(staged, target)  # atomic: a parallel process never loads half a library
     compile_stats.compiled += 1
     compile_stats.compile_time_s += time.perf_counter() - start
     if tuned is not None:
@@ -375,8 +372,10 @@ class NativeFunction:
     def _upgrade_ready(self) -> bool:
         """The -O2 library is in the cache now (looked for at most every UPGRADE_POLL_S); one that will not be
         used ends the looking."""
+        if self._upgrade is None:  # (every call asks: the per-point path must pay nothing once it is settled)
+            return False
         now = time.monotonic()
-        if self._upgrade is None or now < self._upgrade_check:
+        if now < self._upgrade_check:
             return False
         self._upgrade_check = now + UPGRADE_POLL_S
         if _upgrade_refused(self._upgrade):
