@@ -58,3 +58,26 @@ def test_a_frozen_basis_is_another_model_and_says_so():
     f_follow = follow.model.f(x, u, follow.payload)
     f_frozen = frozen.model.f(x, u, frozen.payload)
     assert np.max(np.abs(f_follow - f_frozen)) > 1e-3 * np.max(np.abs(f_follow))  # a different model
+
+
+def test_a_payload_search_builds_and_compiles_nothing_for_payloads_it_has_not_solved():
+    """Issue 13, item 4: what depends on the payload (its mass, the clamped-mass basis that follows it) is a
+    parameter of the compiled functions. A first search loads or compiles what it needs; a second one, at payloads
+    the first never solved, adds no compiled function (none compiled, none loaded from the disk cache either) and
+    solves on the same TPBVP functions."""
+    from madl import codegen
+    from madl.ocp.indirect.tpbvp import tpbvp_functions
+
+    spec = build_spec(build_model(_config(0.0)), impose_bounds=True)
+    options = IndirectOptions()  # compiled, as a user's search is
+    first = search_bisection(touch_evaluator(spec, options), m_min=0.5, step=0.5, e=0.05, max_jump=0.5)
+    assert first.success, first.message
+    bounded = tpbvp_functions(spec, bounded=True, compile=True)  # (built here if the first search had no need)
+    loaded, compiled = len(codegen._loaded), codegen.compile_stats.compiled
+    second = search_bisection(touch_evaluator(spec, options), m_min=0.37, step=0.61, e=0.03, max_jump=0.61)
+    assert second.success, second.message
+    unseen = {a.payload_kg for a in second.attempts} - {a.payload_kg for a in first.attempts}
+    assert len(unseen) >= 3
+    assert len(codegen._loaded) == loaded and codegen.compile_stats.compiled == compiled
+    assert tpbvp_functions(spec.with_payload(min(unseen)), bounded=True, compile=True) is bounded
+    assert tpbvp_functions(spec.with_payload(max(unseen)), bounded=True, compile=True) is bounded

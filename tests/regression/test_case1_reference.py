@@ -17,22 +17,38 @@ the numbers:
   better; 100 and 200 intervals gave the same 24.30 kg.
 
 The flexible references were computed with the clamped-mass basis built for
-the config's 0.5 kg and kept for every payload (see reference.py).
+the config's 0.5 kg and kept for every payload (see reference.py); the tests
+freeze it the same way (``arm.basis_payload``). The two slow tests at the end
+check the default, the basis following the payload, against figures stored
+after issue 13's solver work (reference.py says which).
 """
 
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 import pytest
 
 from madl.ocp.indirect import IndirectOptions, solve_indirect
 from madl.payload import PayloadStatus, default_max_jump, max_feasible_payload, search_bisection, touch_evaluator
-from tests.ocp.problems import paper_spec
+from madl.payload.feasible import feasible_by_continuation
+from madl.payload.result import Criterion, SearchMethod
+from madl.payload.study import find_madl
+from madl.ocp.problem import build_spec
+from tests.conftest import paper_dict
+from tests.ocp.problems import model_of, paper_spec
 from tests.regression import reference as ref
 
 
 def _frozen_spec(link_model: str, modes: int, payload: float | None = 0.5):
-    return paper_spec(link_model, modes=modes, payload=payload)
+    """Case 1 as the references were computed: flexible links' clamped-mass basis frozen at the config's 0.5 kg
+    (``arm.basis_payload``; since issue 12 it follows the payload by default)."""
+    d = copy.deepcopy(paper_dict(modes))
+    d["link_model"] = link_model
+    if modes:
+        d["arm"]["basis_payload"] = 0.5
+    return build_spec(model_of(d), payload_mass=payload, impose_bounds=False)
 
 
 @pytest.mark.parametrize("key", [("rigid", 0), ("linear", 1), ("nonlinear", 1)], ids=lambda k: f"{k[0]}-{k[1]}")
@@ -95,3 +111,30 @@ def test_nonlinear_one_mode_touch_madl():
     # the stored 6.68 kg was an allowed payload with a not-allowed one <= 0.1 kg above it
     assert ref.NONLINEAR_1_MODE_TOUCH_KG - 0.1 <= res.payload_max_kg <= ref.NONLINEAR_1_MODE_TOUCH_KG + 0.1
     assert res.trajectory.binding_actuator == "tau_2"
+
+
+@pytest.mark.slow
+def test_nonlinear_one_mode_touch_madl_with_the_basis_following_the_payload():
+    spec = paper_spec("nonlinear", modes=1, payload=0.5, bounds=True)
+    res = find_madl(spec, Criterion.TOUCH, search=SearchMethod.BISECTION).result
+    assert res.success and res.status is PayloadStatus.BOUND, res.message
+    # bisection at e = 0.1: allowed, with a payload that is not within 0.1 kg above it
+    assert abs(res.payload_max_kg - ref.NONLINEAR_1_MODE_TOUCH_FOLLOWING_KG) <= 0.1
+    assert res.best.binding_actuator == "tau_2"
+    assert res.trajectory.replay is not None and res.trajectory.replay.h < 1e-5
+
+
+@pytest.mark.slow
+def test_nonlinear_one_mode_feasible_madl_by_continuation_ends_at_the_stored_fold():
+    """The fold is a property of the branch, not of the steps taken to it: located to 1e-3 kg. The reported
+    payload, the heaviest converged solve, lies below it by about the search's accuracy (a step of e that
+    failed, from the heaviest)."""
+    spec = paper_spec("nonlinear", modes=1, payload=0.5, bounds=True)
+    res = feasible_by_continuation(spec, e=0.1)
+    assert res.success and res.status is PayloadStatus.BOUND, res.message
+    folds = [a.branch_end.payload_kg for a in res.attempts
+             if a.branch_end is not None and a.branch_end.kind.value == "fold"]
+    assert folds, "no fold located"
+    assert abs(folds[-1] - ref.NONLINEAR_1_MODE_FEASIBLE_FOLD_KG) <= 1e-3
+    assert folds[-1] - 0.2 <= res.payload_max_kg <= folds[-1]
+    assert res.trajectory.replay is not None and res.trajectory.replay.h < 1e-5
