@@ -13,10 +13,11 @@ for the single solves, the baseline solves the same OCP:
 Every row but the compile row is also given in reference solves (column "in ref"): its time divided by
 that of the 1-mode solve (``solve-1``) timed in the same process before and after it, because the machine's
 speed varies between runs (:func:`reference_solve_s`). On the idle 2-core machine the reference solve took
-1.15 s.
+1.15 s; on the slower machines of the same kind since, 1.7–2.3 s idle (docs/optimal-control.md, *Speed*).
 
 Both answers are replayed through the same forward simulation (CVODES) and the
-table shows the wall times, the ratio baseline/madl, both costs and both replay
+table shows the wall times, the ratio baseline/madl (the JSON's ``baseline.ratio``; shown as ">r" and
+``ratio_is_lower_bound`` where the baseline did not converge), both costs and both replay
 accuracies h = ½‖Φ(x_sim(tf))‖² (eq. 3.7). madl's figures are from a warm compile
 cache (the functions a solve compiles, compiled first, their -O2 libraries waited for, and one warm-up
 solve at another payload; the JSON's ``compiles_while_timed`` counts anything compiled after that, and the
@@ -234,7 +235,7 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
             out["madl_s"] = time.perf_counter() - start
             res = study.result
             best = res.best
-            out.update(status=res.status.value, madl_kg=res.payload_max_kg, solves=res.solves,
+            out.update(status=res.status.value, message=res.message, madl_kg=res.payload_max_kg, solves=res.solves,
                        binding=None if best is None else best.binding_actuator,
                        replay_h=None if res.trajectory is None or res.trajectory.replay is None
                        else res.trajectory.replay.h)
@@ -248,8 +249,12 @@ def run_problem(name: str, baseline_limit_s: float) -> dict:
     if kind == "solve" and baseline_limit_s > 0:
         from madl.ocp.indirect import IndirectOptions
 
-        out["baseline"] = baseline_solve(spec, max(out.get("omega_max") or 0.0, 0.0), baseline_limit_s,
-                                         IndirectOptions().min_intervals)
+        b = out["baseline"] = baseline_solve(spec, max(out.get("omega_max") or 0.0, 0.0), baseline_limit_s,
+                                             IndirectOptions().min_intervals)
+        # baseline time / madl's; where the baseline did not converge (stopped by its wall limit, say), only a lower
+        # bound on the ratio it would have had
+        b["ratio"] = b["time_s"] / out["madl_s"]
+        b["ratio_is_lower_bound"] = not b["success"]
     return out
 
 
@@ -304,8 +309,8 @@ def main() -> None:
                 f"{_fmt(r['target_s']):>7} {result:>22} "
                 f"{_fmt(r.get('replay_h'), '{:.1e}'):>9} {peak:8.2f}")
         if b:
-            ratio = b["time_s"] / r["madl_s"]
-            line += (f" {b['time_s']:12.1f} {ratio:6.1f} {b['cost']:12.7g} {b['replay_h']:9.1e}"
+            ratio = (">" if b["ratio_is_lower_bound"] else "") + f"{b['ratio']:.1f}"
+            line += (f" {b['time_s']:12.1f} {ratio:>6} {b['cost']:12.7g} {b['replay_h']:9.1e}"
                      f"  ({b['status']}, {b['iterations']} it, {b['intervals']} int)")
         print(line)
         if r.get("compiles_while_timed"):
