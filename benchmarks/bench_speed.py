@@ -13,7 +13,7 @@ for the single solves, the baseline solves the same OCP:
 Every row but the compile row is also given in reference solves (column "in ref"): its time divided by
 that of the 1-mode solve (``solve-1``) timed in the same process before and after it, because the machine's
 speed varies between runs (:func:`reference_solve_s`). On the idle 2-core machine the reference solve took
-1.15 s; on the slower machines of the same kind since, 1.7–2.3 s idle (docs/optimal-control.md, *Speed*).
+1.15 s; on the slower machines of the same kind since, 1.5–2.9 s idle (docs/optimal-control.md, *Speed*).
 
 Both answers are replayed through the same forward simulation (CVODES) and the
 table shows the wall times, the ratio baseline/madl (the JSON's ``baseline.ratio``; shown as ">r" and

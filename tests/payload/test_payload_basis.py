@@ -65,15 +65,20 @@ def test_a_payload_search_builds_and_compiles_nothing_for_payloads_it_has_not_so
     parameter of the compiled functions. A first search loads or compiles what it needs; a second one, at payloads
     the first never solved, adds no compiled function (none compiled, none loaded from the disk cache either) and
     solves on the same TPBVP functions."""
+    import pytest
+
     from madl import codegen
     from madl.ocp.indirect.tpbvp import tpbvp_functions
 
+    if codegen.compiler_available() is None:
+        pytest.skip("no C compiler: nothing is compiled or loaded to count")
     spec = build_spec(build_model(_config(0.0)), impose_bounds=True)
     options = IndirectOptions()  # compiled, as a user's search is
     first = search_bisection(touch_evaluator(spec, options), m_min=0.5, step=0.5, e=0.05, max_jump=0.5)
     assert first.success, first.message
     bounded = tpbvp_functions(spec, bounded=True, compile=True)  # (built here if the first search had no need)
     loaded, compiled = len(codegen._loaded), codegen.compile_stats.compiled
+    assert loaded > 0  # the searches run on compiled functions, which are what is counted
     second = search_bisection(touch_evaluator(spec, options), m_min=0.37, step=0.61, e=0.03, max_jump=0.61)
     assert second.success, second.message
     unseen = {a.payload_kg for a in second.attempts} - {a.payload_kg for a in first.attempts}

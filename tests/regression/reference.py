@@ -59,11 +59,13 @@ RIGID_FEASIBLE_OTHER_KG = 21.27
 CASE3_RIGID_KG = {"without": 15.75, "with": 8.20}
 
 # --- Figures of the default (the basis following the payload, since issue 12), stored after issue 13's solver work:
-# regression references for what issue 13 must not change, produced at f56250f (2026-12-24) on 2 cores
-# (``python benchmarks/bench_speed.py --only touch-1,feasible-1-cont``; docs/case-studies.md), and found the
-# same to every printed digit in every run of that benchmark since 2026-12-18.
-#   touch MADL by bisection, e = 0.1, bounds imposed: 6.59101981530764 kg, bound by tau_2, 18 solves
+# regression references for what issue 13 must not change, as madl gave them at f56250f (2026-12-25) on 2 cores
+# (``python benchmarks/bench_speed.py --only touch-1,feasible-1-cont``).
+#   touch MADL by bisection, e = 0.1, bounds imposed: 6.59101981530764 kg, bound by tau_2, 18 solves (the same to
+#   every printed digit in every run of that benchmark since 2026-12-18)
 NONLINEAR_1_MODE_TOUCH_FOLLOWING_KG = 6.591
-#   feasible MADL by continuation (feasible_by_continuation, e = 0.1): the bounded minimum-effort branch turns back
-#   at 21.529 kg (the fold, located by pseudo-arclength); reported 21.4226 kg, bound by tau_r, 46 solves
-NONLINEAR_1_MODE_FEASIBLE_FOLD_KG = 21.529
+#   feasible MADL by continuation (feasible_by_continuation, e = 0.1): reported 21.4226 kg, bound by tau_r, 46 solves
+#   (the bench prints this one); the bounded minimum-effort branch turns back at 21.52932 kg, the fold located by
+#   pseudo-arclength (docs/case-studies.md, *The flexible feasible MADL by continuation*; docs/optimal-control.md,
+#   *Folds*: the same to six digits whatever the step sequence before it)
+NONLINEAR_1_MODE_FEASIBLE_FOLD_KG = 21.52932

@@ -118,17 +118,18 @@ def test_nonlinear_one_mode_touch_madl_with_the_basis_following_the_payload():
     spec = paper_spec("nonlinear", modes=1, payload=0.5, bounds=True)
     res = find_madl(spec, Criterion.TOUCH, search=SearchMethod.BISECTION).result
     assert res.success and res.status is PayloadStatus.BOUND, res.message
-    # bisection at e = 0.1: allowed, with a payload that is not within 0.1 kg above it
-    assert abs(res.payload_max_kg - ref.NONLINEAR_1_MODE_TOUCH_FOLLOWING_KG) <= 0.1
+    # bisection at e = 0.1 returns an allowed payload with a not-allowed one at most e above it: the stored run puts
+    # the touch payload in [6.591, 6.691], so another correct run lands in [6.491, 6.691]
+    assert ref.NONLINEAR_1_MODE_TOUCH_FOLLOWING_KG - 0.1 <= res.payload_max_kg <= ref.NONLINEAR_1_MODE_TOUCH_FOLLOWING_KG + 0.1
     assert res.best.binding_actuator == "tau_2"
-    assert res.trajectory.replay is not None and res.trajectory.replay.h < 1e-5
+    assert res.trajectory.replay is not None and res.trajectory.replay.h <= spec.epsilon  # the replay's acceptance
 
 
 @pytest.mark.slow
 def test_nonlinear_one_mode_feasible_madl_by_continuation_ends_at_the_stored_fold():
-    """The fold is a property of the branch, not of the steps taken to it: located to 1e-3 kg. The reported
-    payload, the heaviest converged solve, lies below it by about the search's accuracy (a step of e that
-    failed, from the heaviest)."""
+    """The fold is a property of the branch, not of the steps taken to it: stored to six digits, checked to
+    1e-3 kg. The reported payload, the heaviest converged solve, depends on the steps: it was 0.106 kg below the
+    fold (e = 0.1); 2e is a margin over that, not a bound the search guarantees."""
     spec = paper_spec("nonlinear", modes=1, payload=0.5, bounds=True)
     res = feasible_by_continuation(spec, e=0.1)
     assert res.success and res.status is PayloadStatus.BOUND, res.message
@@ -137,4 +138,4 @@ def test_nonlinear_one_mode_feasible_madl_by_continuation_ends_at_the_stored_fol
     assert folds, "no fold located"
     assert abs(folds[-1] - ref.NONLINEAR_1_MODE_FEASIBLE_FOLD_KG) <= 1e-3
     assert folds[-1] - 0.2 <= res.payload_max_kg <= folds[-1]
-    assert res.trajectory.replay is not None and res.trajectory.replay.h < 1e-5
+    assert res.trajectory.replay is not None and res.trajectory.replay.h <= spec.epsilon
